@@ -6,6 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
+from ckik_qp.paths import Trajectory
 from ckik_qp.tracking import track
 
 from ..config import strategy_specs
@@ -60,6 +61,10 @@ def run(args: argparse.Namespace) -> int:
     specs = tf.strategies if args.strategy is None else strategy_specs(args.strategy, tf.settings, "--strategy")
     records = []
     written = []
+    first = tf.cases[0]
+    warm = Trajectory(first.trajectory.times[:3], first.trajectory.positions[:3], first.trajectory.rotations[:3])
+    for spec in specs:  # load each strategy's compiled code before any period is timed
+        track(tf.robot, spec.build(tf.settings), first.start, warm, tf.settings)
     for case in tf.cases:
         results = []
         for spec in specs:

@@ -10,7 +10,14 @@ robot: paper
 settings:
   max_iterations: 10000
   damping: 1.0e-6
-strategies: [crmrc, drm, hqp, sns, wln]
+strategies:
+  - crmrc
+  - drm
+  - hqp                                             # hard velocity bounds (default)
+  - {name: hqp, velocity_limits: scaled, label: hqp-scaled}   # eq. 12 scaling instead, as DRM
+  - sns
+  - {name: sns, saturation: inherited, label: sns-inherited}
+  - wln
 grid:
   settings.theta_boundary: [limit, reflect]
 sampler:

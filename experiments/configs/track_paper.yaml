@@ -3,6 +3,13 @@ robot: paper
 settings:
   dt: 1.0e-3
   damping: 1.0e-6
+strategies:
+  - crmrc
+  - drm
+  - hqp
+  - {name: hqp, velocity_limits: scaled, label: hqp-scaled}
+  - sns
+  - wln
 paths:
   - name: circle-interior        # a 10 mm circle at 20 mm/s, well inside the limits
     start: [75.0, 0.3, 0.8, 0.4, 1.0, -0.8]
