@@ -4,11 +4,9 @@ from __future__ import annotations
 
 import math
 from dataclasses import asdict, dataclass
-from enum import StrEnum
 from typing import Any
 
 from . import validation as val
-from .exceptions import UnknownName
 from .task import TwistMode
 
 #: Most updates one run may take: the bound of ``max_iterations`` and of the control
@@ -18,7 +16,7 @@ from .task import TwistMode
 MAX_ITERATIONS_LIMIT = 10_000_000
 
 
-class ThetaBoundary(StrEnum):
+class ThetaBoundary(val.Option):
     """How the loop treats ``theta_t = 0`` for segments whose lower bending limit is 0.
 
     ``(theta, delta)`` and ``(-theta, delta + pi)`` describe the same arc, and at
@@ -31,12 +29,7 @@ class ThetaBoundary(StrEnum):
     @classmethod
     def parse(cls, value: Any, field: str = "theta_boundary") -> ThetaBoundary:
         """Return the option named ``value`` or raise with the valid names."""
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(value)
-        except ValueError:
-            raise UnknownName(field, value, [m.value for m in cls]) from None
+        return super().parse(value, field)
 
 
 @dataclass(frozen=True)

@@ -82,6 +82,13 @@ class StepProblem:
         """Angular rows of the Jacobian, ``(3, n)``."""
         return self.jacobian[3:]
 
+    def kernel_inputs(
+        self,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray, FloatArray]:
+        """``(q, jacobian, v, w, lower, upper, qd_max)``, the leading arguments of every
+        compiled step kernel (``ckik_qp/kernels*.py``, ``ckik_qp/hqp_step.py``)."""
+        return self.q, self.jacobian, self.v, self.w, self.lower, self.upper, self.qd_max
+
     def step_bounds(self) -> tuple[FloatArray, FloatArray]:
         """Velocity bounds that keep ``q + dt qd`` within the position limits.
 

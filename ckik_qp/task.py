@@ -18,21 +18,20 @@ literal form is available as ``"constant"``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from enum import StrEnum
 from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import validation as val
-from .exceptions import InvalidInput, UnknownName
+from .exceptions import InvalidInput
 from .kinematics import forward
 from .robot import Robot
 from .rotations import exp_so3, log_so3
 from .validation import FloatArray
 
 
-class TwistMode(StrEnum):
+class TwistMode(val.Option):
     """How the commanded twist is formed from the pose error."""
 
     SATURATED = "saturated"  #: ``min(v_lim, eps/dt)`` along the error (default)
@@ -41,12 +40,7 @@ class TwistMode(StrEnum):
     @classmethod
     def parse(cls, value: Any, field: str = "twist") -> TwistMode:
         """Return the mode named ``value`` or raise with the valid names."""
-        if isinstance(value, cls):
-            return value
-        try:
-            return cls(value)
-        except ValueError:
-            raise UnknownName(field, value, [m.value for m in cls]) from None
+        return super().parse(value, field)
 
 
 @dataclass(frozen=True)

@@ -9,7 +9,8 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from typing import Any
+from enum import StrEnum
+from typing import Any, Self
 
 import numpy as np
 from numpy.typing import NDArray
@@ -131,3 +132,21 @@ def instance(field: str, value: Any, cls: type, expected: str) -> None:
     """Check that ``value`` is an instance of ``cls`` (``expected`` describes it in the message)."""
     if not isinstance(value, cls):
         raise InvalidInput(field, value, expected)
+
+
+class Option(StrEnum):
+    """A string-valued option whose parser names the valid values on error."""
+
+    @classmethod
+    def parse(cls, value: Any, field: str) -> Self:
+        """Return the member named ``value``.
+
+        Raises:
+            UnknownName: ``value`` names no member; the message lists the valid names.
+        """
+        if isinstance(value, cls):
+            return value
+        try:
+            return cls(value)
+        except ValueError:
+            raise UnknownName(field, value, [m.value for m in cls]) from None

@@ -52,13 +52,7 @@ class DRM(Strategy):
         qd = np.empty(n)
         free = np.empty(n, bool)
         s = drm_velocity(
-            problem.q,
-            problem.jacobian,
-            problem.v,
-            problem.w,
-            problem.lower,
-            problem.upper,
-            problem.qd_max,
+            *problem.kernel_inputs(),
             problem.dt,
             self.damping,
             self.scaling,

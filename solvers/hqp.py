@@ -267,13 +267,7 @@ class HQP(Strategy):
         held = np.empty(n, bool)
         vel = np.empty(n, bool)
         scale, code, s1, s2, it1, it2, nudged = hqp_step(
-            problem.q,
-            problem.jacobian,
-            problem.v,
-            problem.w,
-            problem.lower,
-            problem.upper,
-            problem.qd_max,
+            *problem.kernel_inputs(),
             problem.dt,
             self.regularization,
             self.damping,

@@ -391,13 +391,7 @@ class SNS(Strategy):
         held = np.empty(n, bool)
         report = np.empty(3 + 2 * n)
         s = sns_velocity(
-            problem.q,
-            problem.jacobian,
-            problem.v,
-            problem.w,
-            problem.lower,
-            problem.upper,
-            problem.qd_max,
+            *problem.kernel_inputs(),
             problem.dt,
             self.damping,
             self.saturation == "inherited",

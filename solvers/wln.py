@@ -253,13 +253,7 @@ class WLN(Strategy):
         held = np.empty(n, bool)
         report = np.empty(1 + 2 * n)
         s = wln_velocity(
-            problem.q,
-            problem.jacobian,
-            problem.v,
-            problem.w,
-            problem.lower,
-            problem.upper,
-            problem.qd_max,
+            *problem.kernel_inputs(),
             self.damping,
             self.scaling,
             st,
