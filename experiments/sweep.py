@@ -405,14 +405,32 @@ class DaskCluster(Executor):
             self.client.close()
 
 
+#: Local worker processes allowed per CPU: more only adds memory and start-up time (each worker
+#: imports numpy and loads the compiled kernels).
+MAX_WORKERS_PER_CPU = 4
+
+
+def _cpus() -> int:
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+
+
+def max_workers() -> int:
+    """The largest ``--workers`` accepted: :data:`MAX_WORKERS_PER_CPU` per available CPU."""
+    return MAX_WORKERS_PER_CPU * _cpus()
+
+
 def make_executor(workers: int | None = None, scheduler: Any = None) -> Executor:
     """The executor for ``--workers`` / ``--scheduler``."""
     if scheduler is not None:
         return DaskCluster(scheduler)
     if workers is None:
-        workers = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else (os.cpu_count() or 1)
+        workers = _cpus()
     if isinstance(workers, bool) or not isinstance(workers, int) or workers < 0:
         raise InvalidInput("--workers", workers, "an integer >= 0 (0: run in this process)")
+    if workers > max_workers():
+        raise InvalidInput(
+            "--workers", workers, f"an integer <= {max_workers()} ({MAX_WORKERS_PER_CPU} per CPU of this machine)"
+        )
     return InProcess() if workers == 0 else LocalPool(workers)
 
 
@@ -444,21 +462,23 @@ def run_sweep(
         every finished chunk has been stored.
 
     Raises:
-        InvalidInput: The folder holds a different sweep of the same name, or bad options.
+        InvalidInput: The folder holds a different sweep of the same name, or bad options (checked
+            before anything is written to ``out``).
     """
     t0 = time.perf_counter()
-    store = Store(out)
+    # The executor first: a bad --workers or an unreachable --scheduler must leave no trace in ``out``.
+    executor = make_executor(workers, scheduler)
     try:
-        store.register_sweep(
-            config.name,
-            config.fingerprint(),
-            config.describe(),
-            [(s.label, s.name, s.params) for s in config.strategies],
-            config.source,
-        )
-        done = store.done_keys(config.name)
-        executor = make_executor(workers, scheduler)
+        store = Store(out)
         try:
+            store.register_sweep(
+                config.name,
+                config.fingerprint(),
+                config.describe(),
+                [(s.label, s.name, s.params) for s in config.strategies],
+                config.source,
+            )
+            done = store.done_keys(config.name)
             jobs = plan(config, done, chunk_size, executor.slots)
             total = total_rows(config)
             todo = sum(len(j.trials) for j in jobs)
@@ -487,19 +507,19 @@ def run_sweep(
             finally:
                 bar.close()
         finally:
-            executor.close()
-        return SweepSummary(
-            name=config.name,
-            database=store.path,
-            total=total,
-            skipped=skipped,
-            computed=counts["rows"],
-            errors=counts["errors"],
-            elapsed_s=time.perf_counter() - t0,
-            executor=executor.description,
-        )
+            store.close()
     finally:
-        store.close()
+        executor.close()
+    return SweepSummary(
+        name=config.name,
+        database=store.path,
+        total=total,
+        skipped=skipped,
+        computed=counts["rows"],
+        errors=counts["errors"],
+        elapsed_s=time.perf_counter() - t0,
+        executor=executor.description,
+    )
 
 
 def _complete(job: Job, rows: list[TrialRow]) -> list[TrialRow]:

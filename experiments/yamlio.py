@@ -55,10 +55,57 @@ _Loader.add_implicit_resolver(
 )
 
 
+#: Largest number of values a document may expand to once its aliases are followed. A
+#: "billion laughs" document (aliases of aliases) is small on disk but would expand
+#: exponentially in validation; a real config has a few thousand values at most.
+MAX_EXPANDED_VALUES = 1_000_000
+
+
+def _expanded_size(data: Any, source: str) -> int:
+    """Number of values in ``data`` with every alias expanded (memoised, so linear in the distinct nodes).
+
+    Raises:
+        InvalidInput: The document refers to itself, or expands beyond :data:`MAX_EXPANDED_VALUES`.
+    """
+    sizes: dict[int, int] = {}
+    open_nodes: set[int] = set()
+
+    def size(node: Any) -> int:
+        if not isinstance(node, (dict, list)):
+            return 1
+        key = id(node)
+        if key in sizes:
+            return sizes[key]
+        if key in open_nodes:
+            raise InvalidInput(source, "<YAML alias>", "a document without self-referencing aliases")
+        open_nodes.add(key)
+        children = [*node.keys(), *node.values()] if isinstance(node, dict) else node
+        total = 1 + sum(size(c) for c in children)
+        open_nodes.discard(key)
+        if total > MAX_EXPANDED_VALUES:
+            raise InvalidInput(
+                source,
+                "<YAML aliases>",
+                f"a document that expands to at most {MAX_EXPANDED_VALUES} values with its aliases followed",
+            )
+        sizes[key] = total
+        return total
+
+    return size(data)
+
+
 def parse_yaml(text: str, source: str = "<string>") -> Any:
-    """Parse YAML text; syntax errors become :class:`InvalidInput` naming ``source``."""
+    """Parse YAML text; syntax errors become :class:`InvalidInput` naming ``source``.
+
+    Raises:
+        InvalidInput: A syntax error, a duplicate key, nesting deeper than Python's recursion
+            limit allows, or aliases that refer to themselves or expand beyond
+            :data:`MAX_EXPANDED_VALUES` values.
+    """
     try:
-        return yaml.load(text, Loader=_Loader)
+        data = yaml.load(text, Loader=_Loader)
+        _expanded_size(data, source)
+        return data
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)
         where = f"{source}:{mark.line + 1}" if mark is not None else source

@@ -80,6 +80,8 @@ class Files:
     syntax: str
     duplicate: str
     deep: str
+    bomb: str
+    selfref: str
     a_file: str
     under_a_file: str
     garbage_db: str
@@ -138,12 +140,19 @@ def files(tmp_path_factory: pytest.TempPathFactory) -> Files:
         syntax=w("syntax.yaml", "robot: [paper\n"),
         duplicate=w("duplicate.yaml", CASEFILE + "settings: {max_iterations: 40}\n"),
         deep=w("deep.yaml", "a: " + "[" * 700 + "]" * 700 + "\n"),
+        bomb=w("bomb.yaml", BOMB),
+        selfref=w("selfref.yaml", "robot: &r {preset: paper, more: *r}\n"),
         a_file=a_file,
         under_a_file=str(Path(a_file) / "case.yaml"),
         garbage_db=w("garbage.sqlite", "this is not an SQLite database\n" * 50),
         db_is_folder=str(root / "dbdir"),
     )
 
+
+#: "Billion laughs": 9 levels of 10 aliases each, 70 bytes a line, 10^9 values expanded.
+BOMB = "a: &a [x, x, x, x, x, x, x, x, x, x]\n" + "".join(
+    f"{b}: &{b} [{', '.join(['*' + a] * 10)}]\n" for a, b in zip("abcdefgh", "bcdefghi", strict=True)
+)
 
 Argv = Callable[[Files], list[str]]
 #: (id, command line, what the single error line must contain: field, bad value, expectation).
@@ -174,6 +183,8 @@ _SHAPES: dict[str, tuple[str, str]] = {
     "syntax": ("syntax", r"syntax\.yaml:\d+: got '<YAML syntax>', expected valid YAML \("),
     "duplicate-key": ("duplicate", r"duplicate\.yaml:\d+: got '<YAML syntax>', .*found duplicate key 'settings'"),
     "deep-nesting": ("deep", r"deep\.yaml: got '<YAML nesting>', expected YAML nested less deeply"),
+    "alias-bomb": ("bomb", r"bomb\.yaml: got '<YAML aliases>', expected a document that expands to at most 1000000"),
+    "alias-self": ("selfref", r"selfref\.yaml: got '<YAML alias>', expected a document without self-referencing"),
 }
 for _cmd, _argv in _LOADERS.items():
     for _shape, (_attr, _msg) in _SHAPES.items():
@@ -520,6 +531,11 @@ _ARGS: list[tuple[str, Argv, str]] = [
         r"--workers: got -1, expected an integer >= 0 \(0: run in this process\)",
     ),
     (
+        "sweep-workers-huge",
+        lambda f: ["sweep", f.sweep, "--out", str(f.root / "o"), "--workers", "100000"],
+        r"--workers: got 100000, expected an integer <= \d+ \(4 per CPU of this machine\)$",
+    ),
+    (
         "sweep-workers-word",
         lambda f: ["sweep", f.sweep, "--out", "o", "--workers", "two"],
         r"^ckik sweep: error: argument --workers: invalid int value: 'two'",
@@ -779,6 +795,17 @@ def test_bad_input_is_one_line_exit_2(files, capsys, tmp_path, monkeypatch, argv
     assert re.match(r"^ckik( [a-z-]+)?: error: ", lines[0]), lines[0]
     assert re.search(message, lines[0]), lines[0]
     assert "Traceback" not in err
+
+
+@pytest.mark.parametrize(
+    "option", [["--scheduler", "localhost"], ["--scheduler", "xyz://host:1"], ["--workers", "100000"]]
+)
+def test_a_bad_executor_option_leaves_no_trace_in_the_output_folder(files, capsys, tmp_path, option):
+    """The executor is made before the store: nothing is registered for a sweep that cannot run."""
+    out = tmp_path / "out"
+    rc, _ = _run(["sweep", files.sweep, "--out", str(out), *option], capsys)
+    assert rc == 2
+    assert not out.exists()
 
 
 def test_an_unreadable_file_is_one_line(files, capsys, monkeypatch):

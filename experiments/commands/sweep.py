@@ -28,7 +28,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         "--workers",
         type=int,
         metavar="N",
-        help="local worker processes (default: the CPUs available; 0: run in this process)",
+        help="local worker processes (default: the CPUs available; 0: run in this process; at most 4 per CPU)",
     )
     p.add_argument("--scheduler", metavar="ADDRESS", help="run on a Dask distributed cluster, e.g. tcp://host:8786")
     p.add_argument("--trials", type=int, metavar="N", help="use N pairs instead of the config's `trials`")
