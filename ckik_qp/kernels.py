@@ -175,27 +175,45 @@ def fk_jacobian(
         J_out: ``(6, n)`` receives the Jacobian, linear rows first.
         ws: Workspace (:func:`workspace`).
     """
+    R = ws[0:9]
+    fk_jacobian_flat(q, lengths, offsets, p_out, R, J_out, ws[9:])
+    for i in range(3):
+        for j in range(3):
+            R_out[i, j] = R[3 * i + j]
+
+
+@jit
+def _dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
+    """``a0 b0 + a1 b1 + a2 b2``, summed left to right."""
+    return a0 * b0 + a1 * b1 + a2 * b2
+
+
+@jit
+def fk_jacobian_flat(
+    q: FloatArray,
+    lengths: FloatArray,
+    offsets: FloatArray,
+    p_out: FloatArray,
+    R_out: FloatArray,
+    J_out: FloatArray,
+    ws: FloatArray,
+) -> None:
+    """:func:`fk_jacobian` with the rotation as a flat row-major ``(9,)`` array.
+
+    The hot-path form: the running rotation ``R`` (rows ``a``, ``b``, ``c``) and
+    position are scalars, so they stay in registers (stores into ``J_out`` might
+    alias a workspace and would force reloads), and no workspace view is
+    reshaped (a numba ``reshape`` costs ~0.1 us). Only the segment end points
+    are kept in ``ws``.
+    """
     n_seg = lengths.shape[0]
     cphi = math.cos(q[1])
     sphi = math.sin(q[1])
-    R = ws[0:9].reshape(3, 3)
-    p = ws[9:12]
-    Rl = ws[12:21].reshape(3, 3)
-    loc = ws[21:33].reshape(4, 3)  # dp_dtheta, dp_ddelta, w_theta, w_delta (local)
-    Rn = ws[33:42].reshape(3, 3)
-    pend = ws[42 : 42 + 3 * n_seg].reshape(n_seg, 3)
-    R[0, 0] = cphi
-    R[0, 1] = -sphi
-    R[0, 2] = 0.0
-    R[1, 0] = sphi
-    R[1, 1] = cphi
-    R[1, 2] = 0.0
-    R[2, 0] = 0.0
-    R[2, 1] = 0.0
-    R[2, 2] = 1.0
-    p[0] = 0.0
-    p[1] = 0.0
-    p[2] = q[0]
+    pend = ws[0 : 3 * n_seg]
+    a0, a1, a2 = cphi, -sphi, 0.0
+    b0, b1, b2 = sphi, cphi, 0.0
+    c0, c1, c2 = 0.0, 0.0, 1.0
+    p0, p1, p2 = 0.0, 0.0, q[0]
     for i in range(6):
         J_out[i, 0] = 0.0
         J_out[i, 1] = 0.0
@@ -211,87 +229,98 @@ def fk_jacobian(
         pl0 = L * cd * fc
         pl1 = -L * sd * fc
         pl2 = L * fs
-        loc[0, 0] = L * cd * dfc
-        loc[0, 1] = -L * sd * dfc
-        loc[0, 2] = L * dfs
-        loc[1, 0] = -L * sd * fc
-        loc[1, 1] = -L * cd * fc
-        loc[1, 2] = 0.0
-        loc[2, 0] = sd
-        loc[2, 1] = cd
-        loc[2, 2] = 0.0
-        loc[3, 0] = cd * s
-        loc[3, 1] = -sd * s
-        loc[3, 2] = -omc
-        Rl[0, 0] = 1.0 - omc * cd * cd
-        Rl[0, 1] = omc * sd * cd
-        Rl[0, 2] = s * cd
-        Rl[1, 0] = omc * sd * cd
-        Rl[1, 1] = 1.0 - omc * sd * sd
-        Rl[1, 2] = -s * sd
-        Rl[2, 0] = -s * cd
-        Rl[2, 1] = s * sd
-        Rl[2, 2] = c
-        for i in range(3):
-            p[i] += R[i, 0] * pl0 + R[i, 1] * pl1 + R[i, 2] * pl2
-            pend[t, i] = p[i]
-            for j in range(2):
-                J_out[i, 2 + 2 * t + j] = R[i, 0] * loc[j, 0] + R[i, 1] * loc[j, 1] + R[i, 2] * loc[j, 2]
-                J_out[3 + i, 2 + 2 * t + j] = (
-                    R[i, 0] * loc[2 + j, 0] + R[i, 1] * loc[2 + j, 1] + R[i, 2] * loc[2 + j, 2]
-                )
-        for i in range(3):
-            for j in range(3):
-                Rn[i, j] = R[i, 0] * Rl[0, j] + R[i, 1] * Rl[1, j] + R[i, 2] * Rl[2, j]
-        for i in range(3):
-            for j in range(3):
-                R[i, j] = Rn[i, j]
+        # Local columns: dp/dtheta (u), dp/ddelta (v), w_theta (x), w_delta (y).
+        u0, u1, u2 = L * cd * dfc, -L * sd * dfc, L * dfs
+        v0, v1, v2 = -L * sd * fc, -L * cd * fc, 0.0
+        x0, x1, x2 = sd, cd, 0.0
+        y0, y1, y2 = cd * s, -sd * s, -omc
+        # Local rotation Rl (rows l, m, k).
+        l0, l1, l2 = 1.0 - omc * cd * cd, omc * sd * cd, s * cd
+        m0, m1, m2 = omc * sd * cd, 1.0 - omc * sd * sd, -s * sd
+        k0, k1, k2 = -s * cd, s * sd, c
+        p0 += _dot3(a0, a1, a2, pl0, pl1, pl2)
+        p1 += _dot3(b0, b1, b2, pl0, pl1, pl2)
+        p2 += _dot3(c0, c1, c2, pl0, pl1, pl2)
+        pend[3 * t] = p0
+        pend[3 * t + 1] = p1
+        pend[3 * t + 2] = p2
+        ct = 2 + 2 * t
+        cd_ = 3 + 2 * t
+        J_out[0, ct] = _dot3(a0, a1, a2, u0, u1, u2)
+        J_out[0, cd_] = _dot3(a0, a1, a2, v0, v1, v2)
+        J_out[3, ct] = _dot3(a0, a1, a2, x0, x1, x2)
+        J_out[3, cd_] = _dot3(a0, a1, a2, y0, y1, y2)
+        J_out[1, ct] = _dot3(b0, b1, b2, u0, u1, u2)
+        J_out[1, cd_] = _dot3(b0, b1, b2, v0, v1, v2)
+        J_out[4, ct] = _dot3(b0, b1, b2, x0, x1, x2)
+        J_out[4, cd_] = _dot3(b0, b1, b2, y0, y1, y2)
+        J_out[2, ct] = _dot3(c0, c1, c2, u0, u1, u2)
+        J_out[2, cd_] = _dot3(c0, c1, c2, v0, v1, v2)
+        J_out[5, ct] = _dot3(c0, c1, c2, x0, x1, x2)
+        J_out[5, cd_] = _dot3(c0, c1, c2, y0, y1, y2)
+        # R <- R Rl
+        a0, a1, a2 = _dot3(a0, a1, a2, l0, m0, k0), _dot3(a0, a1, a2, l1, m1, k1), _dot3(a0, a1, a2, l2, m2, k2)
+        b0, b1, b2 = _dot3(b0, b1, b2, l0, m0, k0), _dot3(b0, b1, b2, l1, m1, k1), _dot3(b0, b1, b2, l2, m2, k2)
+        c0, c1, c2 = _dot3(c0, c1, c2, l0, m0, k0), _dot3(c0, c1, c2, l1, m1, k1), _dot3(c0, c1, c2, l2, m2, k2)
         off = offsets[t]
-        for i in range(3):
-            p[i] += off * R[i, 2]
+        p0 += off * a2
+        p1 += off * b2
+        p2 += off * c2
     # Lever arms: v += w x (p_g - point); phi's axis passes through the origin.
-    J_out[0, 1] = -p[1]
-    J_out[1, 1] = p[0]
+    J_out[0, 1] = -p1
+    J_out[1, 1] = p0
     J_out[2, 1] = 0.0
     for t in range(n_seg):
-        a0 = p[0] - pend[t, 0]
-        a1 = p[1] - pend[t, 1]
-        a2 = p[2] - pend[t, 2]
+        e0 = p0 - pend[3 * t]
+        e1 = p1 - pend[3 * t + 1]
+        e2 = p2 - pend[3 * t + 2]
         for j in range(2):
             col = 2 + 2 * t + j
             w0 = J_out[3, col]
             w1 = J_out[4, col]
             w2 = J_out[5, col]
-            J_out[0, col] += w1 * a2 - w2 * a1
-            J_out[1, col] += w2 * a0 - w0 * a2
-            J_out[2, col] += w0 * a1 - w1 * a0
-    for i in range(3):
-        p_out[i] = p[i]
-        for j in range(3):
-            R_out[i, j] = R[i, j]
+            J_out[0, col] += w1 * e2 - w2 * e1
+            J_out[1, col] += w2 * e0 - w0 * e2
+            J_out[2, col] += w0 * e1 - w1 * e0
+    p_out[0] = p0
+    p_out[1] = p1
+    p_out[2] = p2
+    R_out[0], R_out[1], R_out[2] = a0, a1, a2
+    R_out[3], R_out[4], R_out[5] = b0, b1, b2
+    R_out[6], R_out[7], R_out[8] = c0, c1, c2
 
 
 @jit
 def log_so3_scalar(R: FloatArray, r_out: FloatArray) -> float:
     """Rotation vector of ``R`` into ``r_out``; returns the angle (same branches as
     :func:`ckik_qp.rotations.log_so3`)."""
-    v0 = 0.5 * (R[2, 1] - R[1, 2])
-    v1 = 0.5 * (R[0, 2] - R[2, 0])
-    v2 = 0.5 * (R[1, 0] - R[0, 1])
+    E = np.empty(9)
+    for i in range(3):
+        for j in range(3):
+            E[3 * i + j] = R[i, j]
+    return log_so3_flat(E, r_out)
+
+
+@jit
+def log_so3_flat(R: FloatArray, r_out: FloatArray) -> float:
+    """:func:`log_so3_scalar` of a flat row-major ``(9,)`` rotation (``R[3 i + j]``)."""
+    v0 = 0.5 * (R[7] - R[5])
+    v1 = 0.5 * (R[2] - R[6])
+    v2 = 0.5 * (R[3] - R[1])
     s = math.sqrt(v0 * v0 + v1 * v1 + v2 * v2)
-    c = 0.5 * (R[0, 0] + R[1, 1] + R[2, 2] - 1.0)
+    c = 0.5 * (R[0] + R[4] + R[8] - 1.0)
     angle = math.atan2(s, c)
     if c < -0.99:
         best = 0
         dmax = -1.0
         for j in range(3):
-            d = 0.5 * (R[j, j] + R[j, j]) - c
+            d = 0.5 * (R[4 * j] + R[4 * j]) - c
             if d > dmax:
                 dmax = d
                 best = j
-        n0 = 0.5 * (R[0, best] + R[best, 0]) - (c if best == 0 else 0.0)
-        n1 = 0.5 * (R[1, best] + R[best, 1]) - (c if best == 1 else 0.0)
-        n2 = 0.5 * (R[2, best] + R[best, 2]) - (c if best == 2 else 0.0)
+        n0 = 0.5 * (R[best] + R[3 * best]) - (c if best == 0 else 0.0)
+        n1 = 0.5 * (R[3 + best] + R[3 * best + 1]) - (c if best == 1 else 0.0)
+        n2 = 0.5 * (R[6 + best] + R[3 * best + 2]) - (c if best == 2 else 0.0)
         nn = math.sqrt(n0 * n0 + n1 * n1 + n2 * n2)
         if nn > 0.0:
             n0 /= nn
@@ -328,13 +357,35 @@ def error_and_twist(
     Writes ``[p_t - p, log(R_t R^T)]`` to ``err_out`` and ``[v, w]`` to
     ``twist_out``; returns ``(eps_p, eps_R)``.
     """
-    E = ws[0:9].reshape(3, 3)
+    Rf = ws[0:9]
+    for i in range(3):
+        for j in range(3):
+            Rf[3 * i + j] = R[i, j]
+    return error_and_twist_flat(p, Rf, p_t, R_t, dt, v_lim, w_lim, saturated, err_out, twist_out, ws[9:])
+
+
+@jit
+def error_and_twist_flat(
+    p: FloatArray,
+    R: FloatArray,
+    p_t: FloatArray,
+    R_t: FloatArray,
+    dt: float,
+    v_lim: float,
+    w_lim: float,
+    saturated: bool,
+    err_out: FloatArray,
+    twist_out: FloatArray,
+    ws: FloatArray,
+) -> tuple[float, float]:
+    """:func:`error_and_twist` with the current rotation ``R`` flat row-major ``(9,)``."""
+    E = ws[0:9]
     r = ws[9:12]
     for i in range(3):
         err_out[i] = p_t[i] - p[i]
         for j in range(3):
-            E[i, j] = R_t[i, 0] * R[j, 0] + R_t[i, 1] * R[j, 1] + R_t[i, 2] * R[j, 2]
-    eps_r = log_so3_scalar(E, r)
+            E[3 * i + j] = R_t[i, 0] * R[3 * j] + R_t[i, 1] * R[3 * j + 1] + R_t[i, 2] * R[3 * j + 2]
+    eps_r = log_so3_flat(E, r)
     eps_p = math.sqrt(err_out[0] ** 2 + err_out[1] ** 2 + err_out[2] ** 2)
     gp = 0.0
     if eps_p > 0.0:
@@ -362,9 +413,10 @@ PINV_RCOND = 1e-12
 
 @jit
 def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: FloatArray) -> None:
-    """Solve ``A x = b`` for a symmetric positive semi-definite ``A`` (m x m).
+    """Solve ``A x = b`` for a symmetric positive semi-definite ``A`` (m x m, ``m = len(b)``).
 
-    Cholesky when ``A`` is numerically positive definite (every pivot above
+    ``A`` is flat row-major (``A[m i + j]``, at least ``m^2`` entries). Cholesky
+    when ``A`` is numerically positive definite (every pivot above
     :data:`PINV_RCOND` times ``max(largest diagonal entry, ref)``); otherwise the
     pseudo-inverse through ``eigh``, eigenvalues below ``PINV_RCOND * max(w_max,
     ref)`` counting as zero (so ``J^T (J J^T)^+ x`` is the Moore-Penrose solution
@@ -372,40 +424,40 @@ def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: Flo
     should be measured against (e.g. that of the unprojected Jacobian in eq. 10,
     where ``J_w P`` can be pure rounding noise).
     """
-    m = A.shape[0]
-    L = ws[0 : m * m].reshape(m, m)
+    m = b.shape[0]
+    L = ws[0 : m * m]  # L[m i + k]
     y = ws[m * m : m * m + m]
     ok = True
     scale = ref
     for j in range(m):
-        scale = max(scale, A[j, j])
+        scale = max(scale, A[m * j + j])
     tiny = PINV_RCOND * scale  # a pivot below this means A is numerically singular
     for j in range(m):
-        d = A[j, j]
+        d = A[m * j + j]
         for k in range(j):
-            d -= L[j, k] * L[j, k]
+            d -= L[m * j + k] * L[m * j + k]
         if not d > tiny:
             ok = False
             break
-        L[j, j] = math.sqrt(d)
+        L[m * j + j] = math.sqrt(d)
         for i in range(j + 1, m):
-            s = A[i, j]
+            s = A[m * i + j]
             for k in range(j):
-                s -= L[i, k] * L[j, k]
-            L[i, j] = s / L[j, j]
+                s -= L[m * i + k] * L[m * j + k]
+            L[m * i + j] = s / L[m * j + j]
     if ok:
         for i in range(m):
             s = b[i]
             for k in range(i):
-                s -= L[i, k] * y[k]
-            y[i] = s / L[i, i]
+                s -= L[m * i + k] * y[k]
+            y[i] = s / L[m * i + i]
         for i in range(m - 1, -1, -1):
             s = y[i]
             for k in range(i + 1, m):
-                s -= L[k, i] * out[k]
-            out[i] = s / L[i, i]
+                s -= L[m * k + i] * out[k]
+            out[i] = s / L[m * i + i]
         return
-    w, V = np.linalg.eigh(A)
+    w, V = np.linalg.eigh(A[0 : m * m].reshape(m, m))
     cut = PINV_RCOND * max(w[m - 1], ref)
     for i in range(m):
         out[i] = 0.0
@@ -417,6 +469,55 @@ def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: Flo
             c /= w[k]
             for i in range(m):
                 out[i] += c * V[i, k]
+
+
+@jit
+def spd_inverse(A: FloatArray, m: int, out: FloatArray, ws: FloatArray) -> None:
+    """``out[m i + k]``: :func:`spd_solve` of the flat ``A`` for each unit vector ``e_k`` (``ref = 0``).
+
+    One factorization for all ``m`` columns; each column is computed by exactly
+    the operations :func:`spd_solve` would use, so the bits are the same.
+    """
+    L = ws[0 : m * m]
+    y = ws[m * m : m * m + m]
+    col = ws[m * m + m : m * m + 2 * m]
+    e = ws[m * m + 2 * m : m * m + 3 * m]
+    ok = True
+    scale = 0.0
+    for j in range(m):
+        scale = max(scale, A[m * j + j])
+    tiny = PINV_RCOND * scale
+    for j in range(m):
+        d = A[m * j + j]
+        for k in range(j):
+            d -= L[m * j + k] * L[m * j + k]
+        if not d > tiny:
+            ok = False
+            break
+        L[m * j + j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            s = A[m * i + j]
+            for k in range(j):
+                s -= L[m * i + k] * L[m * j + k]
+            L[m * i + j] = s / L[m * j + j]
+    for c in range(m):
+        e[:] = 0.0
+        e[c] = 1.0
+        if ok:
+            for i in range(m):
+                s = e[i]
+                for k in range(i):
+                    s -= L[m * i + k] * y[k]
+                y[i] = s / L[m * i + i]
+            for i in range(m - 1, -1, -1):
+                s = y[i]
+                for k in range(i + 1, m):
+                    s -= L[m * k + i] * col[k]
+                col[i] = s / L[m * i + i]
+        else:
+            spd_solve(A, e, col, 0.0, ws[m * m + 3 * m :])
+        for i in range(m):
+            out[m * i + c] = col[i]
 
 
 @jit
@@ -436,28 +537,67 @@ def damped_solve_masked(
     .. math:: \\dot q_F = J_F^T (J_F J_F^T + \\lambda I)^{-1} x, \\qquad \\dot q_{\\bar F} = 0
 
     ``ref`` is passed to :func:`spd_solve` (scale of the rank cut-off when the
-    damping is 0).
+    damping is 0). :func:`damped_solve_flat` is the same computation for a
+    flat matrix (scratch carved from a workspace).
     """
     m = r1 - r0
     n = J.shape[1]
-    A = ws[0 : m * m].reshape(m, m)
+    A = ws[0 : m * m]
     y = ws[m * m : m * m + m]
-    A[:, :] = 0.0
+    A[:] = 0.0
     for c in range(n):
         if free[c]:
             for i in range(m):
                 a = J[r0 + i, c]
                 if a != 0.0:
                     for k in range(m):
-                        A[i, k] += a * J[r0 + k, c]
+                        A[m * i + k] += a * J[r0 + k, c]
     for i in range(m):
-        A[i, i] += damping
-    spd_solve(A, x, y, ref, ws[m * m + m :])
+        A[m * i + i] += damping
+    spd_solve(A, x[0:m], y, ref, ws[m * m + m :])
     for c in range(n):
         s = 0.0
         if free[c]:
             for i in range(m):
                 s += J[r0 + i, c] * y[i]
+        out[c] = s
+
+
+@jit
+def damped_solve_flat(
+    J: FloatArray,
+    n: int,
+    free: Any,
+    x: FloatArray,
+    damping: float,
+    out: FloatArray,
+    ref: float,
+    ws: FloatArray,
+) -> None:
+    """:func:`damped_solve_masked` of a flat row-major ``(m, n)`` matrix ``J[n i + c]``, ``m = len(x)``.
+
+    The same operations in the same order (so the same bits); for matrices
+    built in a workspace, where a 2-D view would need a ``reshape``.
+    """
+    m = x.shape[0]
+    A = ws[0 : m * m]
+    y = ws[m * m : m * m + m]
+    A[:] = 0.0
+    for c in range(n):
+        if free[c]:
+            for i in range(m):
+                a = J[n * i + c]
+                if a != 0.0:
+                    for k in range(m):
+                        A[m * i + k] += a * J[n * k + c]
+    for i in range(m):
+        A[m * i + i] += damping
+    spd_solve(A, x, y, ref, ws[m * m + m :])
+    for c in range(n):
+        s = 0.0
+        if free[c]:
+            for i in range(m):
+                s += J[n * i + c] * y[i]
         out[c] = s
 
 
@@ -473,52 +613,48 @@ def prioritized_masked(
         \\quad P = I - J_v^\\dagger J_v
     """
     n = J.shape[1]
-    A = ws[0:9].reshape(3, 3)
-    Ainv = ws[9:18].reshape(3, 3)
-    e = ws[18:21]
-    col = ws[21:24]
+    A = ws[0:9]  # the scratch matrices are flat row-major: A[3 i + k], Jv_pinv[3 c + k], M[n r + c]
+    Ainv = ws[9:18]
     res = ws[24:27]
-    Jv_pinv = ws[27 : 27 + 3 * n].reshape(n, 3)
+    Jv_pinv = ws[27 : 27 + 3 * n]
     q1 = ws[27 + 3 * n : 27 + 4 * n]
     q2 = ws[27 + 4 * n : 27 + 5 * n]
-    M = ws[27 + 5 * n : 27 + 11 * n].reshape(6, n)  # rows 3:6 used, read by damped_solve_masked
-    rest = ws[27 + 11 * n :]
+    M = ws[27 + 5 * n : 27 + 8 * n]  # Jw P, (3, n)
+    P = ws[27 + 8 * n : 27 + 9 * n]  # one column of Jv_pinv Jv
+    rest = ws[27 + 9 * n :]
     # Jv^dagger = Jv^T (Jv Jv^T + lambda I)^-1, column by column of the 3x3 inverse.
-    A[:, :] = 0.0
+    A[:] = 0.0
     for c in range(n):
         if free[c]:
             for i in range(3):
                 for k in range(3):
-                    A[i, k] += J[i, c] * J[k, c]
+                    A[3 * i + k] += J[i, c] * J[k, c]
     for i in range(3):
-        A[i, i] += damping
-    for k in range(3):
-        e[:] = 0.0
-        e[k] = 1.0
-        spd_solve(A, e, col, 0.0, rest)
-        for i in range(3):
-            Ainv[i, k] = col[i]
-    Jv_pinv[:, :] = 0.0
+        A[4 * i] += damping
+    spd_inverse(A, 3, Ainv, rest)
+    Jv_pinv[:] = 0.0
     for c in range(n):
         if free[c]:
             for k in range(3):
                 s = 0.0
                 for i in range(3):
-                    s += J[i, c] * Ainv[i, k]
-                Jv_pinv[c, k] = s
+                    s += J[i, c] * Ainv[3 * i + k]
+                Jv_pinv[3 * c + k] = s
     for c in range(n):
-        q1[c] = Jv_pinv[c, 0] * v[0] + Jv_pinv[c, 1] * v[1] + Jv_pinv[c, 2] * v[2]
+        q1[c] = Jv_pinv[3 * c] * v[0] + Jv_pinv[3 * c + 1] * v[1] + Jv_pinv[3 * c + 2] * v[2]
     # M = Jw P with P = I - Jv_pinv Jv (free columns only; fixed columns of M stay 0).
-    M[:, :] = 0.0
+    M[:] = 0.0
     for c in range(n):
         if free[c]:
+            for j in range(n):  # column c of Jv_pinv Jv
+                if free[j]:
+                    P[j] = Jv_pinv[3 * j] * J[0, c] + Jv_pinv[3 * j + 1] * J[1, c] + Jv_pinv[3 * j + 2] * J[2, c]
             for r in range(3):
                 s = J[3 + r, c]
                 for j in range(n):
                     if free[j]:
-                        pj = Jv_pinv[j, 0] * J[0, c] + Jv_pinv[j, 1] * J[1, c] + Jv_pinv[j, 2] * J[2, c]
-                        s -= J[3 + r, j] * pj
-                M[3 + r, c] = s
+                        s -= J[3 + r, j] * P[j]
+                M[n * r + c] = s
     for r in range(3):
         s = w[r]
         for c in range(n):
@@ -531,7 +667,7 @@ def prioritized_masked(
         if free[c]:
             for r in range(3):
                 ref += J[3 + r, c] * J[3 + r, c]
-    damped_solve_masked(M, 3, 6, free, res, damping, q2, ref, rest)
+    damped_solve_flat(M, n, free, res, damping, q2, ref, rest)
     for c in range(n):
         out[c] = q1[c] + q2[c]
 
@@ -568,8 +704,9 @@ def crmrc_velocity(
     n = J.shape[1]
     free[:] = True
     twist = ws[0:6]
-    twist[:3] = v
-    twist[3:] = w
+    for i in range(3):
+        twist[i] = v[i]
+        twist[3 + i] = w[i]
     damped_solve_masked(J, 0, 6, free, twist, damping, out, 0.0, ws[6:])
     s = 1.0
     if scaling:
@@ -602,12 +739,13 @@ def drm_velocity(
     as :func:`ckik_qp.strategy.integrate` does.
     """
     n = q.shape[0]
-    m = J.shape[0]
+    m = 6  # rows of J (a literal: the solves below then unroll, as in crmrc_velocity)
     for i in range(n):
         free[i] = True
     twist = ws[0:6]
-    twist[:3] = v
-    twist[3:] = w
+    for i in range(3):
+        twist[i] = v[i]
+        twist[3 + i] = w[i]
     rest = ws[6:]
     s = 1.0
     while True:
@@ -692,10 +830,10 @@ def evaluate(
     errors or the twist hold a NaN or an infinity.
     """
     p = ws[0:3]
-    R = ws[3:12].reshape(3, 3)
+    R = ws[3:12]
     err = ws[12:18]
-    fk_jacobian(q, lengths, offsets, p, R, J_out, ws[18:])
-    ep, er = error_and_twist(p, R, p_t, R_t, dt, v_lim, w_lim, saturated, err, twist_out, ws[18:])
+    fk_jacobian_flat(q, lengths, offsets, p, R, J_out, ws[18:])
+    ep, er = error_and_twist_flat(p, R, p_t, R_t, dt, v_lim, w_lim, saturated, err, twist_out, ws[18:])
     finite = math.isfinite(ep) and math.isfinite(er)
     for i in range(J_out.shape[0]):
         for j in range(J_out.shape[1]):

@@ -20,7 +20,7 @@ from __future__ import annotations
 import math
 from typing import Any
 
-from .kernels import damped_solve_masked, jit, uniform_scale_kernel
+from .kernels import damped_solve_flat, jit, uniform_scale_kernel
 from .validation import FloatArray
 
 
@@ -119,7 +119,7 @@ def wln_velocity(
     ones = ws[2 * n : 3 * n]
     y = ws[3 * n : 4 * n]
     side = ws[4 * n : 5 * n]  # sign of dH/dq where at a limit, 0 elsewhere
-    JD = ws[5 * n : 11 * n].reshape(6, n)
+    JD = ws[5 * n : 11 * n]  # J D, flat row-major (6, n)
     twist = ws[11 * n : 11 * n + 6]
     rest = ws[11 * n + 6 :]
     value = limit_gradient(q, lower, upper, grad)
@@ -152,8 +152,8 @@ def wln_velocity(
     while True:
         for r in range(6):
             for c in range(n):
-                JD[r, c] = J[r, c] * D[c]
-        damped_solve_masked(JD, 0, 6, ones, twist, damping, y, 0.0, rest)
+                JD[n * r + c] = J[r, c] * D[c]
+        damped_solve_flat(JD, n, ones, twist, damping, y, 0.0, rest)
         for i in range(n):
             out[i] = D[i] * y[i]
         outward = False

@@ -13,14 +13,14 @@ from __future__ import annotations
 import time
 from dataclasses import dataclass, field
 from enum import StrEnum
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 from numpy.typing import ArrayLike
 
 from . import validation as val
 from .exceptions import QPError
-from .kernels import evaluate, guard_update, reflect_thetas, workspace
+from .kernels import evaluate, guard_update, jit, reflect_thetas, workspace
 from .robot import Robot
 from .settings import LoopSettings, ThetaBoundary
 from .strategy import Step, StepProblem, Strategy
@@ -273,6 +273,193 @@ class Run:
         return float(self.orientation_errors[-1])
 
 
+#: Codes of the compiled steps of :func:`iterate` (the batch engine's outcome codes, plus one).
+_RUNNING = -1
+_CONVERGED = 0
+_LAST = 1  # k reached the last iteration: max_iterations, or the end of a followed path
+_STALLED = 2
+_NON_FINITE = 4  # non-finite Jacobian, error or twist
+_UNUSABLE = 5  # non-finite velocity: no update
+_FAILURES = {_LAST: Failure.MAX_ITERATIONS, _STALLED: Failure.STALLED, _NON_FINITE: Failure.NON_FINITE}
+_FAILURES[_UNUSABLE] = Failure.NON_FINITE
+_F64 = np.dtype(float)
+_NO_HELD = np.zeros(0, bool)
+#: Rows of the per-iteration arrays allocated at once (see :func:`iterate`).
+_CHUNK = 64
+
+# The run's integers (``ints``): counters, then settings.
+_K, _ROW, _VIOLATIONS, _REFLECTIONS, _STILL = 0, 1, 2, 3, 4
+_KMAX, _STALL_AFTER, _SATURATED, _FOLLOW, _REFLECT, _RECORD, _N_SEG, _N_TARGETS = 5, 6, 7, 8, 9, 10, 11, 12
+# The run's floats (``floats``): settings and the largest clip, then the arrays of :func:`_layout`.
+_DT, _V_LIM, _W_LIM, _TOL_P, _TOL_R, _STALL_STEP, _WORST, _HEAD = 0, 1, 2, 3, 4, 5, 6, 7
+
+
+@jit
+def _layout(ints: Any, n: int) -> tuple[int, int, int, int, int, int, int, int, int]:
+    """Offsets in ``floats`` of lengths, offsets, lower, upper, targets (12 per target:
+    position, then rotation row-major), errors (``2 x (kmax + 1)``: eps_p, eps_R),
+    the trace's configurations and scales (no entries when not recorded) and the
+    workspace; and its end."""
+    n_seg, kmax, record = ints[_N_SEG], ints[_KMAX], ints[_RECORD]
+    o_len = _HEAD
+    o_off = o_len + n_seg
+    o_lo = o_off + n_seg
+    o_up = o_lo + n
+    o_tgt = o_up + n
+    o_err = o_tgt + 12 * ints[_N_TARGETS]
+    o_qs = o_err + 2 * (kmax + 1)
+    o_sc = o_qs + (kmax + 1) * n * record
+    o_ws = o_sc + kmax * record
+    return o_len, o_off, o_lo, o_up, o_tgt, o_err, o_qs, o_sc, o_ws
+
+
+@jit
+def _evaluate_at(q: FloatArray, J: FloatArray, v: FloatArray, w: FloatArray, floats: FloatArray, ints: Any) -> int:
+    """Iteration ``k = ints[_K]``'s model work and stopping tests.
+
+    FK, Jacobian, error and twist at ``q`` into ``J``, ``v``, ``w``, the errors
+    (and the trace's configuration) of iteration ``k``. Returns
+    :data:`_CONVERGED` (both thresholds, not when following),
+    :data:`_NON_FINITE`, :data:`_LAST` (``k >= kmax``) or :data:`_RUNNING`.
+    """
+    n = q.shape[0]
+    k = ints[_K]
+    kmax = ints[_KMAX]
+    o_len, o_off, o_lo, _, o_tgt, o_err, o_qs, _, o_ws = _layout(ints, n)
+    follow = ints[_FOLLOW] != 0
+    t = o_tgt + 12 * (k if follow else 0)
+    ws = floats[o_ws:]
+    twist = ws[0:6]
+    e_p, e_r, finite = evaluate(  # the module's name: fault-injection tests replace it (without numba)
+        q,
+        floats[o_len:o_off],
+        floats[o_off:o_lo],
+        floats[t : t + 3],
+        floats[t + 3 : t + 12].reshape(3, 3),
+        floats[_DT],
+        floats[_V_LIM],
+        floats[_W_LIM],
+        ints[_SATURATED] != 0,
+        J,
+        twist,
+        ws[6:],
+    )
+    for i in range(3):
+        v[i] = twist[i]
+        w[i] = twist[3 + i]
+    floats[o_err + k] = e_p
+    floats[o_err + kmax + 1 + k] = e_r
+    if ints[_RECORD] != 0:
+        for i in range(n):
+            floats[o_qs + n * k + i] = q[i]
+    if e_p < floats[_TOL_P] and e_r < floats[_TOL_R] and not follow:
+        return _CONVERGED
+    if not finite:
+        return _NON_FINITE
+    if k >= kmax:
+        return _LAST
+    return _RUNNING
+
+
+@jit
+def _start(Q: FloatArray, J: FloatArray, V: FloatArray, W: FloatArray, floats: FloatArray, ints: Any) -> int:
+    """:func:`_evaluate_at` for row ``ints[_ROW]`` of the per-iteration arrays."""
+    r = ints[_ROW]
+    return _evaluate_at(Q[r], J[r], V[r], W[r], floats, ints)
+
+
+@jit
+def _advance(
+    Q: FloatArray,
+    J: FloatArray,
+    V: FloatArray,
+    W: FloatArray,
+    qd: FloatArray,
+    step_held: Any,
+    scale: float,
+    floats: FloatArray,
+    ints: Any,
+    masks: Any,
+) -> int:
+    """Apply a strategy's velocity to row ``r = ints[_ROW]`` and evaluate row ``r + 1``.
+
+    The update and last guard (:func:`~ckik_qp.kernels.guard_update`) of
+    ``Q[r]`` into ``Q[r + 1]``, the limit-violation tally, the ``theta``
+    reflections, the trace row ``k`` (clipped mask, scale, the held mask unless
+    ``step_held`` is empty), ``k += 1``, the stall count, then
+    :func:`_evaluate_at` into row ``r + 1`` of ``J``, ``V``, ``W``. Returns
+    :data:`_UNUSABLE` (no update) for a non-finite velocity, :data:`_STALLED`
+    (after that evaluation), or the code of :func:`_evaluate_at`.
+
+    ``masks``: the clipped mask, the reflectable mask (``n`` each), then, when
+    recorded, the trace's held and clipped masks (``kmax x n`` each).
+    """
+    n = qd.shape[0]
+    r = ints[_ROW]
+    k = ints[_K]
+    kmax = ints[_KMAX]
+    _, _, o_lo, o_up, o_tgt, _, _, o_sc, _ = _layout(ints, n)
+    q_new = Q[r + 1]
+    outside = masks[0:n]
+    clip, moved, finite = guard_update(Q[r], qd, floats[_DT], floats[o_lo:o_up], floats[o_up:o_tgt], q_new, outside)
+    if not finite:
+        return _UNUSABLE
+    if clip > 0.0:
+        ints[_VIOLATIONS] += 1
+        if clip > floats[_WORST]:
+            floats[_WORST] = clip
+    if ints[_REFLECT] != 0:
+        ints[_REFLECTIONS] += reflect_thetas(q_new, masks[n : 2 * n])
+    if ints[_RECORD] != 0:
+        o_held = 2 * n + n * k
+        o_clip = 2 * n + n * kmax + n * k
+        for i in range(n):
+            masks[o_clip + i] = outside[i]
+        if step_held.shape[0] > 0:
+            for i in range(n):
+                masks[o_held + i] = step_held[i]
+        floats[o_sc + k] = scale
+    ints[_K] = k + 1
+    ints[_ROW] = r + 1
+    if moved <= floats[_STALL_STEP]:
+        ints[_STILL] += 1
+    else:
+        ints[_STILL] = 0
+    code = _evaluate_at(q_new, J[r + 1], V[r + 1], W[r + 1], floats, ints)
+    if ints[_STALL_AFTER] > 0 and ints[_STILL] >= ints[_STALL_AFTER]:
+        return _STALLED
+    return code
+
+
+def _step_arrays(step: object, n: int) -> tuple[FloatArray, BoolArray] | str:
+    """``(qd, held)`` of a strategy's step as :func:`_advance` takes them, or why it is malformed.
+
+    ``held`` is a zero-length array when the step holds nothing. Velocities of
+    another real dtype are converted to float (exactly; the update would
+    convert them entry by entry).
+    """
+    if type(step) is Step:
+        qd, held = step.qd, step.held
+        if type(qd) is np.ndarray and qd.dtype is _F64 and qd.shape == (n,):
+            if held is None:
+                return qd, _NO_HELD
+            if type(held) is np.ndarray and held.dtype == np.bool_ and held.shape == (n,):
+                return qd, held
+    bad = malformed_step(step, n)
+    if bad is not None:
+        return bad
+    step = cast(Step, step)  # malformed_step checked it
+    return (
+        np.ascontiguousarray(step.qd, dtype=float),
+        _NO_HELD if step.held is None else np.ascontiguousarray(step.held, dtype=bool),
+    )
+
+
+def _chunk(n: int) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray]:
+    """Fresh per-iteration arrays for :data:`_CHUNK` iterations: q, J, v, w."""
+    return np.empty((_CHUNK, n)), np.empty((_CHUNK, 6, n)), np.empty((_CHUNK, 3)), np.empty((_CHUNK, 3))
+
+
 def iterate(
     robot: Robot,
     strategy: Strategy,
@@ -285,6 +472,15 @@ def iterate(
     follow: bool = False,
 ) -> Run:
     """The iteration itself, towards a fixed target or along a moving one.
+
+    Per iteration, Python builds the :class:`StepProblem`, calls the strategy and
+    checks its :class:`Step`; everything else (update, guard, bookkeeping, trace,
+    the next FK/Jacobian/twist and the stopping tests) is one compiled call,
+    :func:`_advance`. A numba call costs about 0.1 us per argument, so the run's
+    settings, counters and trace travel in three packed arrays (``floats``,
+    ``ints``, ``masks``), and each iteration's q, J, v, w are rows of arrays
+    allocated :data:`_CHUNK` iterations at a time (every iteration still gets
+    arrays of its own: a strategy may keep references to its problem's).
 
     Args:
         robot: The manipulator.
@@ -299,58 +495,46 @@ def iterate(
             period towards target ``k`` (the pose at period ``k``), exactly
             ``K - 1`` updates, never stopping at the thresholds; no stall check.
     """
-    q = np.array(q0, dtype=float)
     strategy.reset(robot)
     n = robot.n
-    kmax = target_positions.shape[0] - 1 if follow else cfg.max_iterations
-    qs = np.empty((kmax + 1, n)) if record_trace else np.empty((0, n))
-    held = np.zeros((kmax, n), bool) if record_trace else np.zeros((0, n), bool)
-    clamped = np.zeros((kmax, n), bool) if record_trace else np.zeros((0, n), bool)
-    scales = np.ones(kmax) if record_trace else np.ones(0)
-    ep = np.empty(kmax + 1)
-    er = np.empty(kmax + 1)
+    n_targets = target_positions.shape[0]
+    kmax = n_targets - 1 if follow else cfg.max_iterations
     lower, reflectable = step_limits(robot, cfg)
     upper = robot.upper
-    reflect = bool(reflectable.any())
-    reflections = 0
+    ints = np.zeros(13, np.int64)
+    ints[_KMAX], ints[_STALL_AFTER] = kmax, (0 if follow else cfg.stall_iterations)
+    ints[_SATURATED], ints[_FOLLOW] = cfg.twist is TwistMode.SATURATED, follow
+    ints[_REFLECT], ints[_RECORD] = reflectable.any(), record_trace
+    ints[_N_SEG], ints[_N_TARGETS] = robot.n_segments, n_targets
+    o_len, o_off, o_lo, o_up, o_tgt, o_err, o_qs, o_sc, o_ws = _layout(ints, n)
+    ws = workspace(n)
+    floats = np.empty(o_ws + ws.shape[0])
+    tolerances = (cfg.position_tolerance, cfg.orientation_tolerance)
+    floats[:_HEAD] = (cfg.dt, cfg.v_lim, cfg.w_lim, *tolerances, cfg.stall_step, 0.0)
+    floats[o_len:o_off], floats[o_off:o_lo] = robot.lengths, robot.offsets
+    floats[o_lo:o_up], floats[o_up:o_tgt] = lower, upper
+    targets = floats[o_tgt:o_err].reshape(n_targets, 12)
+    targets[:, :3] = target_positions
+    targets[:, 3:] = np.reshape(target_rotations, (n_targets, 9))
+    rows = kmax if record_trace else 0
+    errors = floats[o_err:o_qs].reshape(2, kmax + 1)  # eps_p (mm), eps_R (rad) of every evaluated configuration
+    qs = floats[o_qs:o_sc].reshape(-1, n)
+    scales = floats[o_sc:o_ws]
+    scales[:] = 1.0
+    masks = np.zeros(2 * n + 2 * rows * n, bool)
+    masks[n : 2 * n] = reflectable
+    held = masks[2 * n : 2 * n + rows * n].reshape(rows, n)
+    clamped = masks[2 * n + rows * n :].reshape(rows, n)
     failure: Failure | None = None
     status = "ok"
-    violations = 0
-    max_violation = 0.0
-    still = 0
-    converged = False
-    k = 0
-    lengths, offsets = robot.lengths, robot.offsets
-    p_t, R_t = target_positions[0], target_rotations[0]
-    saturated = cfg.twist is TwistMode.SATURATED
-    qd_max, prismatic = robot.qd_max, robot.prismatic
-    dt, v_lim, w_lim = cfg.dt, cfg.v_lim, cfg.w_lim
-    tol_p, tol_r = cfg.position_tolerance, cfg.orientation_tolerance
-    stall_step, stall_after = cfg.stall_step, (0 if follow else cfg.stall_iterations)
-    outside = np.zeros(n, bool)
-    ws = workspace(n)
+    qd_max, prismatic, dt = robot.qd_max, robot.prismatic, cfg.dt
+    Q, J, V, W = _chunk(n)
+    Q[0] = q0
+    r = 0
     t0 = time.perf_counter()
-    while True:
-        if follow:
-            p_t, R_t = target_positions[k], target_rotations[k]
-        J = np.empty((6, n))
-        twist = np.empty(6)
-        e_p, e_r, finite = evaluate(q, lengths, offsets, p_t, R_t, dt, v_lim, w_lim, saturated, J, twist, ws)
-        ep[k] = e_p
-        er[k] = e_r
-        if record_trace:
-            qs[k] = q
-        if e_p < tol_p and e_r < tol_r and not follow:
-            converged = True
-            break
-        if not finite:
-            failure = Failure.NON_FINITE
-            break
-        if k >= kmax:
-            if not follow:
-                failure = Failure.MAX_ITERATIONS
-            break
-        problem = StepProblem(q, J, twist[:3], twist[3:], lower, upper, qd_max, dt, prismatic)
+    code = _start(Q, J, V, W, floats, ints)
+    while code == _RUNNING:
+        problem = StepProblem(Q[r], J[r], V[r], W[r], lower, upper, qd_max, dt, prismatic)
         try:
             step = strategy.compute(problem)
         except QPError as e:
@@ -359,38 +543,25 @@ def iterate(
         except (np.linalg.LinAlgError, FloatingPointError) as e:
             failure, status = Failure.NON_FINITE, f"{type(e).__name__}: {e}"
             break
-        bad = malformed_step(step, n)
-        if bad is not None:
-            failure, status = Failure.NON_FINITE, bad
+        arrays = _step_arrays(step, n)
+        if isinstance(arrays, str):
+            failure, status = Failure.NON_FINITE, arrays
             break
         status = step.status
-        qd = step.qd
-        q_new = np.empty(n)  # fresh: a strategy may keep a reference to problem.q
-        worst, moved, finite = guard_update(q, qd, dt, lower, upper, q_new, outside)
-        if not finite:
-            failure = Failure.NON_FINITE
-            break
-        if worst > 0.0:
-            violations += 1
-            if worst > max_violation:
-                max_violation = worst
-        if reflect:
-            reflections += reflect_thetas(q_new, reflectable)
-        if record_trace:
-            clamped[k] = outside
-            scales[k] = step.scale
-            if step.held is not None:
-                held[k] = step.held
-        q = q_new
-        k += 1
-        still = still + 1 if moved <= stall_step else 0
-        if stall_after and still >= stall_after:
-            ep[k], er[k], _ = evaluate(q, lengths, offsets, p_t, R_t, dt, v_lim, w_lim, saturated, J, twist, ws)
-            if record_trace:
-                qs[k] = q
-            failure = Failure.STALLED
-            break
+        if r == _CHUNK - 1:  # continue in fresh arrays, from a copy of this configuration
+            q = Q[r]
+            Q, J, V, W = _chunk(n)
+            Q[0] = q
+            r = 0
+            ints[_ROW] = 0
+        code = _advance(Q, J, V, W, arrays[0], arrays[1], float(step.scale), floats, ints, masks)
+        if code != _UNUSABLE:
+            r += 1
     wall = time.perf_counter() - t0
+    k = int(ints[_K])
+    if code != _RUNNING:  # else the strategy's failure, set above
+        failure = None if code == _CONVERGED or (follow and code == _LAST) else _FAILURES[code]
+    ep, er = errors[0], errors[1]
     trace = None
     if record_trace:
         trace = Trace(
@@ -402,14 +573,14 @@ def iterate(
             scales[:k].copy(),
         )
     return Run(
-        converged=converged,
+        converged=code == _CONVERGED,
         iterations=k,
-        configuration=q.copy(),
+        configuration=Q[r].copy(),
         position_errors=ep[: k + 1].copy(),
         orientation_errors=er[: k + 1].copy(),
-        limit_violations=violations,
-        max_limit_violation=max_violation,
-        reflections=reflections,
+        limit_violations=int(ints[_VIOLATIONS]),
+        max_limit_violation=float(floats[_WORST]),
+        reflections=int(ints[_REFLECTIONS]),
         failure=failure,
         status=status,
         wall_time_s=wall,

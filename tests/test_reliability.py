@@ -901,18 +901,35 @@ class _Poisoned:
         return self.real(q, lengths, *rest)
 
 
+class _PoisonedAdvance:
+    """Wraps the loop's compiled ``_advance`` (update, then evaluation): from update ``after`` on,
+    the segment lengths in the run's packed floats are NaN, so the evaluation after it is NaN."""
+
+    def __init__(self, real: Callable[..., Any], after: int) -> None:
+        self.real, self.after, self.calls = real, after, 0
+
+    def __call__(self, *args):  # type: ignore[no-untyped-def]
+        self.calls += 1
+        if self.calls >= self.after:
+            qd, floats, ints = args[4], args[7], args[8]
+            o_len, o_off = loop_module._layout(ints, qd.shape[0])[:2]
+            floats[o_len:o_off] = np.nan
+        return self.real(*args)
+
+
 @pytest.mark.parametrize("name", ["crmrc", "drm", "hqp", "sns", "wln"])
 def test_a_non_finite_jacobian_ends_the_run_as_non_finite(monkeypatch, name):
     """The real kernel computes a NaN Jacobian and pose error at the 5th evaluation; the loops stop there."""
     import ckik_qp.batch as batch_module
 
-    monkeypatch.setattr(loop_module, "evaluate", _Poisoned(loop_module.evaluate, 4))
+    real_advance = loop_module._advance
+    monkeypatch.setattr(loop_module, "_advance", _PoisonedAdvance(real_advance, 4))
     res = solve(R, solvers.create(name), Q0, TARGET, SHORT)
     assert res.failure is Failure.NON_FINITE and res.iterations == 4
     monkeypatch.setattr(batch_module, "evaluate", _Poisoned(batch_module.evaluate, 4))
     b = solve_batch(R, lambda: solvers.create(name), [Q0], [TARGET], SHORT, compiled=False)
     assert b.failure[0] is Failure.NON_FINITE and b.iterations[0] == 4
-    monkeypatch.setattr(loop_module, "evaluate", _Poisoned(loop_module.evaluate.real, 4))
+    monkeypatch.setattr(loop_module, "_advance", _PoisonedAdvance(real_advance, 4))
     tr = track(R, solvers.create(name), Q0, _line(), SHORT)
     assert tr.failure is Failure.NON_FINITE and tr.periods == 4
 
