@@ -79,16 +79,23 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
     _CACHE_DIR = _cache_dir()
     _numba_config: Any = numba.config
 
-    def jit(fn: F) -> F:
-        """``numba.njit`` with the package's source-keyed cache (see :func:`_cache_dir`)."""
+    def _njit(fn: F, inline: bool) -> F:
         if _CACHE_DIR is None:
-            return cast(F, numba.njit(cache=False, fastmath=False)(fn))
+            return cast(F, numba.njit(cache=False, fastmath=False, inline="always" if inline else "never")(fn))
         previous = _numba_config.CACHE_DIR
         _numba_config.CACHE_DIR = _CACHE_DIR  # read when the dispatcher picks its cache locator
         try:
-            return cast(F, numba.njit(cache=True, fastmath=False)(fn))
+            return cast(F, numba.njit(cache=True, fastmath=False, inline="always" if inline else "never")(fn))
         finally:
             _numba_config.CACHE_DIR = previous
+
+    def jit(fn: F) -> F:
+        """``numba.njit`` with the package's source-keyed cache (see :func:`_cache_dir`)."""
+        return _njit(fn, False)
+
+    def jit_inline(fn: F) -> F:
+        """:func:`jit`, inlined (at numba's IR level) into its compiled callers: small helpers of hot loops."""
+        return _njit(fn, True)
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover
@@ -96,6 +103,7 @@ except ImportError:  # pragma: no cover
     def jit(fn: F) -> F:
         return fn
 
+    jit_inline = jit
     HAVE_NUMBA = False
 
 _SERIES_BELOW = 0.5
@@ -411,6 +419,47 @@ def error_and_twist_flat(
 PINV_RCOND = 1e-12
 
 
+@jit_inline
+def _cholesky(A: FloatArray, m: int, ref: float, L: FloatArray) -> bool:
+    """Lower Cholesky factor ``L[m i + k]`` of the flat ``m x m`` ``A``, if ``A`` is numerically positive definite.
+
+    Returns False (``L`` partly written) at the first pivot not above
+    :data:`PINV_RCOND` times ``max(largest diagonal entry, ref)``.
+    """
+    scale = ref
+    for j in range(m):
+        scale = max(scale, A[m * j + j])
+    tiny = PINV_RCOND * scale  # a pivot below this means A is numerically singular
+    for j in range(m):
+        d = A[m * j + j]
+        for k in range(j):
+            d -= L[m * j + k] * L[m * j + k]
+        if not d > tiny:
+            return False
+        L[m * j + j] = math.sqrt(d)
+        for i in range(j + 1, m):
+            s = A[m * i + j]
+            for k in range(j):
+                s -= L[m * i + k] * L[m * j + k]
+            L[m * i + j] = s / L[m * j + j]
+    return True
+
+
+@jit_inline
+def _cholesky_solve(L: FloatArray, m: int, b: FloatArray, y: FloatArray, out: FloatArray) -> None:
+    """``out = (L L^T)^{-1} b`` by forward then back substitution (``y``: ``m`` entries of scratch)."""
+    for i in range(m):
+        s = b[i]
+        for k in range(i):
+            s -= L[m * i + k] * y[k]
+        y[i] = s / L[m * i + i]
+    for i in range(m - 1, -1, -1):
+        s = y[i]
+        for k in range(i + 1, m):
+            s -= L[m * k + i] * out[k]
+        out[i] = s / L[m * i + i]
+
+
 @jit
 def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: FloatArray) -> None:
     """Solve ``A x = b`` for a symmetric positive semi-definite ``A`` (m x m, ``m = len(b)``).
@@ -425,37 +474,9 @@ def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: Flo
     where ``J_w P`` can be pure rounding noise).
     """
     m = b.shape[0]
-    L = ws[0 : m * m]  # L[m i + k]
-    y = ws[m * m : m * m + m]
-    ok = True
-    scale = ref
-    for j in range(m):
-        scale = max(scale, A[m * j + j])
-    tiny = PINV_RCOND * scale  # a pivot below this means A is numerically singular
-    for j in range(m):
-        d = A[m * j + j]
-        for k in range(j):
-            d -= L[m * j + k] * L[m * j + k]
-        if not d > tiny:
-            ok = False
-            break
-        L[m * j + j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            s = A[m * i + j]
-            for k in range(j):
-                s -= L[m * i + k] * L[m * j + k]
-            L[m * i + j] = s / L[m * j + j]
-    if ok:
-        for i in range(m):
-            s = b[i]
-            for k in range(i):
-                s -= L[m * i + k] * y[k]
-            y[i] = s / L[m * i + i]
-        for i in range(m - 1, -1, -1):
-            s = y[i]
-            for k in range(i + 1, m):
-                s -= L[m * k + i] * out[k]
-            out[i] = s / L[m * i + i]
+    L = ws[0 : m * m]
+    if _cholesky(A, m, ref, L):
+        _cholesky_solve(L, m, b, ws[m * m : m * m + m], out)
         return
     w, V = np.linalg.eigh(A[0 : m * m].reshape(m, m))
     cut = PINV_RCOND * max(w[m - 1], ref)
@@ -482,38 +503,12 @@ def spd_inverse(A: FloatArray, m: int, out: FloatArray, ws: FloatArray) -> None:
     y = ws[m * m : m * m + m]
     col = ws[m * m + m : m * m + 2 * m]
     e = ws[m * m + 2 * m : m * m + 3 * m]
-    ok = True
-    scale = 0.0
-    for j in range(m):
-        scale = max(scale, A[m * j + j])
-    tiny = PINV_RCOND * scale
-    for j in range(m):
-        d = A[m * j + j]
-        for k in range(j):
-            d -= L[m * j + k] * L[m * j + k]
-        if not d > tiny:
-            ok = False
-            break
-        L[m * j + j] = math.sqrt(d)
-        for i in range(j + 1, m):
-            s = A[m * i + j]
-            for k in range(j):
-                s -= L[m * i + k] * L[m * j + k]
-            L[m * i + j] = s / L[m * j + j]
+    ok = _cholesky(A, m, 0.0, L)
     for c in range(m):
         e[:] = 0.0
         e[c] = 1.0
         if ok:
-            for i in range(m):
-                s = e[i]
-                for k in range(i):
-                    s -= L[m * i + k] * y[k]
-                y[i] = s / L[m * i + i]
-            for i in range(m - 1, -1, -1):
-                s = y[i]
-                for k in range(i + 1, m):
-                    s -= L[m * k + i] * col[k]
-                col[i] = s / L[m * i + i]
+            _cholesky_solve(L, m, e, y, col)
         else:
             spd_solve(A, e, col, 0.0, ws[m * m + 3 * m :])
         for i in range(m):
