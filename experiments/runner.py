@@ -63,7 +63,11 @@ def with_strategies(cf: CaseFile, names: Sequence[str] | None, params: dict[str,
 
 
 def run_case_file(
-    cf: CaseFile, *, record_trace: bool = True, on_result: Callable[[RunRecord], None] | None = None
+    cf: CaseFile,
+    *,
+    record_trace: bool = True,
+    on_result: Callable[[RunRecord], None] | None = None,
+    warm_up: bool = True,
 ) -> list[RunRecord]:
     """Run every case with every strategy of ``cf`` (cases outer, strategies inner).
 
@@ -71,7 +75,15 @@ def run_case_file(
         cf: A validated case file.
         record_trace: Keep every run's trace (needed for plots).
         on_result: Called after each run, e.g. to print progress.
+        warm_up: First run each strategy for one untimed iteration on the first
+            case, so that loading its compiled code (milliseconds, once per
+            process) is not counted in the first run's ``time_per_iteration_us``.
     """
+    if warm_up and cf.cases:
+        first = cf.cases[0]
+        one = replace(cf.settings, max_iterations=1)
+        for spec in cf.strategies:
+            solve(cf.robot, spec.build(one), first.start, first.target, one, record_trace=False)
     out: list[RunRecord] = []
     for case in cf.cases:
         for spec in cf.strategies:
