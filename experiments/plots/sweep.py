@@ -242,26 +242,37 @@ def plot_convergence(
     ax = fig.subplots()
     rates = convergence_rates(sf)
     width = 0.8 / len(sf.strategies)
+    upright = len(rates) > 6  # side by side, the count labels of narrow bars would overlap
     for r in rates:
         x = sf.values.index(r.value) + (sf.strategies.index(r.strategy) - (len(sf.strategies) - 1) / 2) * width
         err = [[100 * (r.rate - r.low)], [100 * (r.high - r.rate)]]
         ax.bar(x, 100 * r.rate, width * 0.92, color=colors[r.strategy], yerr=err, capsize=3, ecolor="#333333")
-        ax.text(x, 100 * r.high + 1.5, f"{r.converged}/{r.trials}", ha="center", va="bottom", fontsize="x-small")
+        ax.text(
+            x,
+            100 * r.high + 1.5,
+            f"{r.converged}/{r.trials}",
+            ha="center",
+            va="bottom",
+            fontsize="x-small",
+            rotation=90 if upright else 0,
+        )
     ax.set_xticks(range(len(sf.values)), [format_value(v) for v in sf.values] if sf.by else [""])
     if sf.by:
         ax.set_xlabel(sf.by)
     ax.set_ylabel("converged [%] (95 % Wilson interval)")
-    ax.set_ylim(0, 108)
+    ax.set_ylim(0, 122 if upright else 108)
+    ax.set_yticks(range(0, 101, 20))
     ax.grid(axis="y", alpha=0.3)
     ax.legend(
         handles=_strategy_handles(sf, colors, "s"),
         fontsize="small",
         loc="lower left",
         bbox_to_anchor=(0, 1.0),
-        ncols=len(sf.strategies),
+        ncols=min(len(sf.strategies), 4),  # wider than the axes, the legend would squeeze them
         frameon=False,
     )
-    ax.set_title("convergence rate", fontsize="medium", loc="left", pad=22)
+    legend_rows = -(-len(sf.strategies) // 4)
+    ax.set_title("convergence rate", fontsize="medium", loc="left", pad=8 + 14 * legend_rows)
     return ConvergencePlot(fig, ax, tuple(rates))
 
 
