@@ -98,7 +98,7 @@ import numpy as np
 from numpy.typing import ArrayLike
 
 from .exceptions import InvalidInput
-from .kernels import jit
+from .kernels import jit, jit_inline
 from .validation import FloatArray
 
 #: Status codes returned by the kernels (index into :data:`STATUS_TEXT`).
@@ -158,6 +158,74 @@ def _gradient(
         for a in range(k):
             s += M[a, i] * res[a]
         g[i] = s + rho * w[i] * x[i]
+
+
+@jit_inline
+def _pivoted_householder_qr(
+    X: FloatArray,
+    rows: int,
+    cols: int,
+    tol: float,
+    perm: FloatArray,
+    rdiag: FloatArray,
+    beta: FloatArray,
+    t: FloatArray,
+    apply_to_t: bool,
+) -> int:
+    """Householder QR with column pivoting of ``X[:rows, :cols]`` in place; returns the rank ``p``.
+
+    Column ``c < p`` holds ``R``'s strict upper part above the diagonal and the
+    Householder vector ``v_c`` from row ``c`` down (``H_c = I - beta_c v_c v_c^T``);
+    ``rdiag[c]`` is ``R[c, c]`` and ``perm`` the column order (stored as floats).
+    The factorisation stops at the first pivot column whose remaining norm is not
+    above ``tol``. With ``apply_to_t`` each reflector is also applied to ``t``
+    (``rows`` entries) as it is made, leaving ``Q^T t``.
+    """
+    for c in range(cols):
+        perm[c] = c
+    p = 0
+    for c in range(min(rows, cols)):
+        best = -1.0
+        bc = c
+        for a in range(c, cols):
+            s2 = 0.0
+            for j in range(c, rows):
+                s2 += X[j, a] * X[j, a]
+            if s2 > best:
+                best = s2
+                bc = a
+        nrm = math.sqrt(best)
+        if not nrm > tol:
+            break
+        if bc != c:
+            for j in range(rows):
+                tmp = X[j, c]
+                X[j, c] = X[j, bc]
+                X[j, bc] = tmp
+            tmp = perm[c]
+            perm[c] = perm[bc]
+            perm[bc] = tmp
+        x0 = X[c, c]
+        alpha = -nrm if x0 > 0.0 else nrm
+        rdiag[c] = alpha
+        X[c, c] = x0 - alpha
+        beta[c] = 1.0 / (alpha * (alpha - x0))
+        for a in range(c + 1, cols):
+            s2 = 0.0
+            for j in range(c, rows):
+                s2 += X[j, c] * X[j, a]
+            s2 *= beta[c]
+            for j in range(c, rows):
+                X[j, a] -= s2 * X[j, c]
+        if apply_to_t:
+            s2 = 0.0
+            for j in range(c, rows):
+                s2 += X[j, c] * t[j]
+            s2 *= beta[c]
+            for j in range(c, rows):
+                t[j] -= s2 * X[j, c]
+        p = c + 1
+    return p
 
 
 @jit
@@ -291,43 +359,7 @@ def bls_solve(
             i = int(fidx[j])
             for a in range(m):
                 AT[j, a] = A[a, i]
-        for a in range(m):
-            perm[a] = a
-        p = 0
-        for c in range(min(m, nf)):
-            best = -1.0
-            bc = c
-            for a in range(c, m):
-                s2 = 0.0
-                for j in range(c, nf):
-                    s2 += AT[j, a] * AT[j, a]
-                if s2 > best:
-                    best = s2
-                    bc = a
-            nrm = math.sqrt(best)
-            if not nrm > rank_tol:
-                break
-            if bc != c:
-                for j in range(nf):
-                    tmp = AT[j, c]
-                    AT[j, c] = AT[j, bc]
-                    AT[j, bc] = tmp
-                tmp = perm[c]
-                perm[c] = perm[bc]
-                perm[bc] = tmp
-            x0 = AT[c, c]
-            alpha = -nrm if x0 > 0.0 else nrm
-            rdiag[c] = alpha
-            AT[c, c] = x0 - alpha  # Householder vector v (rows c..nf-1), H = I - beta v v^T
-            beta[c] = 1.0 / (alpha * (alpha - x0))
-            for a in range(c + 1, m):
-                s2 = 0.0
-                for j in range(c, nf):
-                    s2 += AT[j, c] * AT[j, a]
-                s2 *= beta[c]
-                for j in range(c, nf):
-                    AT[j, a] -= s2 * AT[j, c]
-            p = c + 1
+        p = _pivoted_householder_qr(AT, nf, m, rank_tol, perm, rdiag, beta, t, False)
         # Explicit Q = H_0 ... H_{p-1} (nf x nf).
         for j in range(nf):
             for c in range(nf):
@@ -364,54 +396,13 @@ def bls_solve(
                     t[k + j] = -sw * x[int(fidx[j])]
             cmax = 0.0
             for c in range(nz):
-                perm2[c] = c
                 s2 = 0.0
                 for a in range(rows):
                     s2 += C[a, c] * C[a, c]
                 cmax = max(cmax, s2)
             qr_tol = QR_RCOND * math.sqrt(cmax)
-            # Householder QR with column pivoting, the reflectors applied to t as they are made.
-            p2 = 0
-            for c in range(min(rows, nz)):
-                best = -1.0
-                bc = c
-                for c2 in range(c, nz):
-                    s2 = 0.0
-                    for a in range(c, rows):
-                        s2 += C[a, c2] * C[a, c2]
-                    if s2 > best:
-                        best = s2
-                        bc = c2
-                nrm = math.sqrt(best)
-                if not nrm > qr_tol:
-                    break
-                if bc != c:
-                    for a in range(rows):
-                        tmp = C[a, c]
-                        C[a, c] = C[a, bc]
-                        C[a, bc] = tmp
-                    tmp = perm2[c]
-                    perm2[c] = perm2[bc]
-                    perm2[bc] = tmp
-                x0 = C[c, c]
-                alpha = -nrm if x0 > 0.0 else nrm
-                rdiag2[c] = alpha
-                C[c, c] = x0 - alpha
-                bet = 1.0 / (alpha * (alpha - x0))
-                for c2 in range(c + 1, nz):
-                    s2 = 0.0
-                    for a in range(c, rows):
-                        s2 += C[a, c] * C[a, c2]
-                    s2 *= bet
-                    for a in range(c, rows):
-                        C[a, c2] -= s2 * C[a, c]
-                s2 = 0.0
-                for a in range(c, rows):
-                    s2 += C[a, c] * t[a]
-                s2 *= bet
-                for a in range(c, rows):
-                    t[a] -= s2 * C[a, c]
-                p2 = c + 1
+            # z holds the reflectors' scales here; it is written only after the back substitution.
+            p2 = _pivoted_householder_qr(C, rows, nz, qr_tol, perm2, rdiag2, z, t, True)
             # R z' = (Q_C^T t)[:p2] (dependent columns of C get 0: a least-squares minimiser all the same).
             for c in range(p2 - 1, -1, -1):
                 s2 = t[c]
