@@ -404,6 +404,13 @@ def _run_python(
     saturated = cfg.twist is TwistMode.SATURATED
     clipped = np.empty(n, bool)
     ws = workspace(n)
+
+    def evaluate_trial(b: int, J: FloatArray, twist: FloatArray) -> tuple[float, float, bool]:
+        """FK, Jacobian, error and twist of trial ``b`` at ``Q[b]`` (``J``, ``twist`` written)."""
+        return evaluate(
+            Q[b], robot.lengths, robot.offsets, P_t[b], R_t[b], cfg.dt, cfg.v_lim, cfg.w_lim, saturated, J, twist, ws
+        )
+
     active = list(range(B))
     while active:
         problems: list[StepProblem] = []
@@ -411,20 +418,7 @@ def _run_python(
         for b in active:
             J = np.empty((6, n))
             twist = np.empty(6)
-            e_p, e_r, finite = evaluate(
-                Q[b],
-                robot.lengths,
-                robot.offsets,
-                P_t[b],
-                R_t[b],
-                cfg.dt,
-                cfg.v_lim,
-                cfg.w_lim,
-                saturated,
-                J,
-                twist,
-                ws,
-            )
+            e_p, e_r, finite = evaluate_trial(b, J, twist)
             ep[b], er[b] = e_p, e_r
             if e_p < best[b]:
                 best[b] = e_p
@@ -475,20 +469,7 @@ def _run_python(
             iterations[b] += 1
             still[b] = still[b] + 1 if moved <= cfg.stall_step else 0
             if cfg.stall_iterations and still[b] >= cfg.stall_iterations:
-                e_p, e_r, _ = evaluate(
-                    Q[b],
-                    robot.lengths,
-                    robot.offsets,
-                    P_t[b],
-                    R_t[b],
-                    cfg.dt,
-                    cfg.v_lim,
-                    cfg.w_lim,
-                    saturated,
-                    np.empty((6, n)),
-                    np.empty(6),
-                    ws,
-                )
+                e_p, e_r, _ = evaluate_trial(b, np.empty((6, n)), np.empty(6))
                 ep[b], er[b] = e_p, e_r
                 rise[b] = max(rise[b], e_p - best[b])
                 code[b] = 2
