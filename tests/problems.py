@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+from typing import Any
 
 import numpy as np
 
@@ -172,3 +173,27 @@ def near_limit_pairs(robot: Robot, count: int, seed: int = 0) -> tuple[np.ndarra
         step = np.where(robot.prismatic, 20.0, 0.4) * rng.uniform(-1.0, 1.0, robot.n)
         goals.append(Target.from_configuration(robot, np.clip(q + step, robot.lower, robot.upper)))
     return starts, goals
+
+
+def random_pairs_half_at_limit(robot: Robot, count: int, seed: int) -> tuple[np.ndarray, list[Target]]:
+    """Random start/goal pairs within the limits, half of the starts with a bend exactly at a limit."""
+    starts = random_configurations(robot, count, seed=seed)
+    goals = random_configurations(robot, count, seed=seed + 1)
+    rng = np.random.default_rng(seed)
+    for q in starts[: count // 2]:
+        i = 2 + 2 * rng.integers(robot.n_segments)
+        q[i] = robot.upper[i] if rng.uniform() < 0.5 else robot.lower[i]
+    return starts, [Target.from_configuration(robot, g) for g in goals]
+
+
+def assert_batch_trial_equals_single(batch: Any, i: int, single: Any) -> None:
+    """Trial ``i`` of a :class:`~ckik_qp.batch.BatchResult` has the single-trial loop's outcome, bit for bit."""
+    assert batch.converged[i] == single.converged
+    assert batch.iterations[i] == single.iterations
+    assert batch.failure[i] == single.failure
+    np.testing.assert_array_equal(batch.configuration[i], single.configuration)
+    assert batch.position_error[i] == single.position_error
+    assert batch.orientation_error[i] == single.orientation_error
+    assert batch.divergence[i] == single.divergence
+    assert batch.limit_violations[i] == single.limit_violations
+    assert batch.max_limit_violation[i] == single.max_limit_violation

@@ -9,34 +9,19 @@ import solvers
 from ckik_qp import InvalidInput, LoopSettings, Target, solve
 from ckik_qp.batch import solve_batch
 
-from .problems import ROBOTS, TABLE3, random_configurations
-
-
-def _pairs(robot, count, seed):
-    starts = random_configurations(robot, count, seed=seed)
-    goals = random_configurations(robot, count, seed=seed + 1)
-    rng = np.random.default_rng(seed)
-    for q in starts[: count // 2]:  # half of the starts with a bend at a limit
-        i = 2 + 2 * rng.integers(robot.n_segments)
-        q[i] = robot.upper[i] if rng.uniform() < 0.5 else robot.lower[i]
-    return starts, [Target.from_configuration(robot, g) for g in goals]
-
-
-def _assert_same(batch, i, single):
-    assert batch.converged[i] == single.converged
-    assert batch.iterations[i] == single.iterations
-    assert batch.failure[i] == single.failure
-    np.testing.assert_array_equal(batch.configuration[i], single.configuration)
-    assert batch.position_error[i] == single.position_error
-    assert batch.divergence[i] == single.divergence
-    assert batch.limit_violations[i] == single.limit_violations
+from .problems import (
+    ROBOTS,
+    TABLE3,
+    assert_batch_trial_equals_single,
+    random_pairs_half_at_limit,
+)
 
 
 @pytest.mark.parametrize("robot_name", ["paper", "three_segment"])
 @pytest.mark.parametrize("spec", ["crmrc", "drm", {"name": "drm", "priority": "always", "damping": 1e-3}])
 def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):
     robot = ROBOTS[robot_name]
-    starts, targets = _pairs(robot, 24, seed=40)
+    starts, targets = random_pairs_half_at_limit(robot, 24, seed=40)
     settings = LoopSettings(max_iterations=1500)
     make = lambda: solvers.create(spec)  # noqa: E731
     batch = solve_batch(robot, make, starts, targets, settings)
@@ -45,8 +30,8 @@ def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):
     assert not python.compiled
     for i in range(len(starts)):
         single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
-        _assert_same(batch, i, single)
-        _assert_same(python, i, single)
+        assert_batch_trial_equals_single(batch, i, single)
+        assert_batch_trial_equals_single(python, i, single)
     if robot_name == "paper" and isinstance(spec, str):  # the sample holds both outcomes
         assert 0 < batch.converged.sum() < len(starts)
 
@@ -74,7 +59,7 @@ def test_stalled_trials_match():
     single = solve(robot, solvers.create("drm"), start, beyond, settings)
     batch = solve_batch(robot, lambda: solvers.create("drm"), start[None], [beyond], settings)
     assert single.failure is not None and single.failure.value == "stalled"
-    _assert_same(batch, 0, single)
+    assert_batch_trial_equals_single(batch, 0, single)
 
 
 def test_batch_input_errors():
@@ -92,7 +77,7 @@ def test_batch_input_errors():
 @pytest.mark.parametrize("name", ["crmrc", "drm"])
 def test_batch_equals_loop_with_theta_reflection(name):
     robot = ROBOTS["paper"]
-    starts, targets = _pairs(robot, 16, seed=70)
+    starts, targets = random_pairs_half_at_limit(robot, 16, seed=70)
     starts[:, 2] = 0.0  # straight first segment: the delta1 column vanishes
     settings = LoopSettings(max_iterations=1500, theta_boundary="reflect")
     make = lambda: solvers.create(name)  # noqa: E731
@@ -100,6 +85,6 @@ def test_batch_equals_loop_with_theta_reflection(name):
     python = solve_batch(robot, make, starts, targets, settings, compiled=False)
     for i in range(len(starts)):
         single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
-        _assert_same(batch, i, single)
-        _assert_same(python, i, single)
+        assert_batch_trial_equals_single(batch, i, single)
+        assert_batch_trial_equals_single(python, i, single)
         assert batch.reflections[i] == single.reflections == python.reflections[i]

@@ -11,11 +11,17 @@ import numpy as np
 import pytest
 
 import solvers
-from ckik_qp import LoopSettings, Target, solve
+from ckik_qp import LoopSettings, solve
 from ckik_qp.batch import solve_batch
 from ckik_qp.compiled import KERNEL_CRMRC, KERNEL_DRM, KERNEL_SNS, KERNEL_WLN, state_size
 
-from .problems import ROBOTS, limit_problem, near_limit_pairs, random_configurations
+from .problems import (
+    ROBOTS,
+    assert_batch_trial_equals_single,
+    limit_problem,
+    near_limit_pairs,
+    random_pairs_half_at_limit,
+)
 
 SPECS = [
     "sns",
@@ -23,29 +29,6 @@ SPECS = [
     "wln",
     {"name": "wln", "scaling": False, "damping": 1e-3},
 ]
-
-
-def _pairs(robot, count, seed):
-    """Random start/goal pairs, half of the starts with a bend exactly at a limit."""
-    starts = random_configurations(robot, count, seed=seed)
-    goals = random_configurations(robot, count, seed=seed + 1)
-    rng = np.random.default_rng(seed)
-    for q in starts[: count // 2]:
-        i = 2 + 2 * rng.integers(robot.n_segments)
-        q[i] = robot.upper[i] if rng.uniform() < 0.5 else robot.lower[i]
-    return starts, [Target.from_configuration(robot, g) for g in goals]
-
-
-def _assert_same(batch, i, single):
-    assert batch.converged[i] == single.converged
-    assert batch.iterations[i] == single.iterations
-    assert batch.failure[i] == single.failure
-    np.testing.assert_array_equal(batch.configuration[i], single.configuration)
-    assert batch.position_error[i] == single.position_error
-    assert batch.orientation_error[i] == single.orientation_error
-    assert batch.divergence[i] == single.divergence
-    assert batch.limit_violations[i] == single.limit_violations
-    assert batch.max_limit_violation[i] == single.max_limit_violation
 
 
 def test_kernel_codes_and_state_sizes():
@@ -63,7 +46,7 @@ def test_kernel_codes_and_state_sizes():
 @pytest.mark.parametrize("spec", SPECS, ids=["sns", "sns-inherited", "wln", "wln-unscaled"])
 def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):
     robot = ROBOTS[robot_name]
-    far_starts, far_targets = _pairs(robot, 8, seed=40)
+    far_starts, far_targets = random_pairs_half_at_limit(robot, 8, seed=40)
     near_starts, near_targets = near_limit_pairs(robot, 8, seed=41)
     starts, targets = np.concatenate([far_starts, near_starts]), far_targets + near_targets
     settings = LoopSettings(max_iterations=1000)
@@ -74,15 +57,15 @@ def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):
     assert not python.compiled
     for i in range(len(starts)):
         single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
-        _assert_same(batch, i, single)
-        _assert_same(python, i, single)
+        assert_batch_trial_equals_single(batch, i, single)
+        assert_batch_trial_equals_single(python, i, single)
     assert 0 < batch.converged.sum() < len(starts)  # the sample holds both outcomes
 
 
 @pytest.mark.parametrize("name", ["sns", "wln"])
 def test_batch_equals_loop_with_theta_reflection(name):
     robot = ROBOTS["paper"]
-    starts, targets = _pairs(robot, 16, seed=70)
+    starts, targets = random_pairs_half_at_limit(robot, 16, seed=70)
     starts[:, 2] = 0.0  # straight first segment: reflections happen
     settings = LoopSettings(max_iterations=600, theta_boundary="reflect")
     make = lambda: solvers.create(name)  # noqa: E731
@@ -90,7 +73,7 @@ def test_batch_equals_loop_with_theta_reflection(name):
     assert batch.compiled
     for i in range(len(starts)):
         single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
-        _assert_same(batch, i, single)
+        assert_batch_trial_equals_single(batch, i, single)
         assert batch.reflections[i] == single.reflections
     assert batch.reflections.sum() > 0
 
@@ -106,8 +89,7 @@ sys.path.insert(0, {root!r})
 import solvers
 from ckik_qp import LoopSettings
 from ckik_qp.batch import solve_batch
-from tests.problems import ROBOTS, limit_problem
-from tests.test_batch_sns_wln import _pairs
+from tests.problems import ROBOTS, limit_problem, random_pairs_half_at_limit
 out = {{"steps": [], "batch": []}}
 for name in ("one_segment", "paper", "three_segment"):
     robot = ROBOTS[name]
@@ -117,7 +99,7 @@ for name in ("one_segment", "paper", "three_segment"):
             step = strategy.compute(limit_problem(robot, seed, at_limit=seed % 4))
             out["steps"].append([float(x).hex() for x in (*step.qd, step.scale)])
     for spec in ("sns", "wln"):
-        starts, targets = _pairs(robot, 4, seed=3)
+        starts, targets = random_pairs_half_at_limit(robot, 4, seed=3)
         res = solve_batch(robot, lambda: solvers.create(spec), starts, targets, LoopSettings(max_iterations=25))
         out["batch"].append([float(x).hex() for x in res.configuration.ravel()] + [int(i) for i in res.iterations])
 print(json.dumps(out))
@@ -142,7 +124,7 @@ def _numbers(child: bool) -> dict:
                 step = strategy.compute(limit_problem(robot, seed, at_limit=seed % 4))
                 out["steps"].append([float(x).hex() for x in (*step.qd, step.scale)])
         for spec in ("sns", "wln"):
-            starts, targets = _pairs(robot, 4, seed=3)
+            starts, targets = random_pairs_half_at_limit(robot, 4, seed=3)
             res = solve_batch(robot, lambda s=spec: solvers.create(s), starts, targets, LoopSettings(max_iterations=25))
             assert res.compiled
             out["batch"].append([float(x).hex() for x in res.configuration.ravel()] + [int(i) for i in res.iterations])
