@@ -65,6 +65,28 @@ class QPError(CkikError):
             msg += f": {detail}"
         super().__init__(msg)
 
+    @property
+    def record_status(self) -> str:
+        """The status text a run that ends on this error records: ``"backend: status"``."""
+        return f"{self.backend}: {self.status}"
+
+
+class StepFailed(QPError):
+    """A strategy's compiled step reported a failure (a negative status), raised by the default ``compute``.
+
+    Attributes:
+        backend: The strategy's name.
+        status: The step's status text, as the compiled loop records it.
+    """
+
+    def __init__(self, strategy: str, status: str) -> None:
+        super().__init__(strategy, status)
+
+    @property
+    def record_status(self) -> str:
+        """The step's status text itself (what the compiled loop records for the same failure)."""
+        return self.status
+
 
 def _short_repr(value: Any, limit: int = 80) -> str:
     if hasattr(value, "tolist"):  # numpy scalars and arrays read as plain Python values

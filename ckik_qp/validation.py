@@ -15,7 +15,7 @@ from typing import Any, Self
 import numpy as np
 from numpy.typing import NDArray
 
-from .exceptions import InvalidInput, UnknownName
+from ckik_qp.exceptions import InvalidInput, UnknownName
 
 FloatArray = NDArray[np.float64]
 BoolArray = NDArray[np.bool_]

@@ -19,7 +19,7 @@ import numpy as np
 
 import solvers
 from ckik_qp import LoopSettings, Robot, Segment, Target, paper, solve
-from ckik_qp.batch import solve_batch
+from ckik_qp.ik.batch import solve_batch
 from ckik_qp.validation import FloatArray
 
 TABLE3 = (
@@ -231,7 +231,7 @@ def random_pairs(robot: Robot, count: int, seed: int) -> tuple[FloatArray, list[
 def batch_throughput(
     spec: str | dict[str, object], robot: Robot, batch: int, max_iterations: int = 1000, repeats: int = 3, seed: int = 0
 ) -> BatchRow:
-    """Median per-trial-iteration time of :func:`ckik_qp.batch.solve_batch`."""
+    """Median per-trial-iteration time of :func:`ckik_qp.ik.batch.solve_batch`."""
     starts, targets = random_pairs(robot, batch, seed)
     s = LoopSettings(max_iterations=max_iterations)
     build = {k: v for k, v in spec.items() if k != "label"} if isinstance(spec, dict) else spec

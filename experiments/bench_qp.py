@@ -22,10 +22,10 @@ from typing import Any
 
 import numpy as np
 
-from ckik_qp.loop import solve
+from ckik_qp.ik.loop import solve
 from ckik_qp.qp import check_backend, installed_backends
-from ckik_qp.settings import LoopSettings
-from ckik_qp.strategy import Step, StepProblem, Strategy
+from ckik_qp.ik.settings import LoopSettings
+from ckik_qp.ik.strategy import Step, StepProblem, Strategy
 
 from .config import CaseFile, load_case_file
 from .report import markdown_table

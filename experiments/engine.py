@@ -20,10 +20,10 @@ from typing import Any
 
 import numpy as np
 
-from ckik_qp.batch import solve_batch
-from ckik_qp.loop import IKResult, solve
-from ckik_qp.robot import Robot
-from ckik_qp.settings import LoopSettings
+from ckik_qp.ik.batch import solve_batch
+from ckik_qp.ik.loop import IKResult, solve
+from ckik_qp.model.robot import Robot
+from ckik_qp.ik.settings import LoopSettings
 
 from .config import StrategySpec
 from .samplers import Pair
@@ -156,7 +156,7 @@ def describe_exception(e: BaseException) -> str:
 
 
 def run_chunk(job: Job) -> list[TrialRow]:
-    """Run every trial of ``job`` with :func:`ckik_qp.loop.solve`, one after the other.
+    """Run every trial of ``job`` with :func:`ckik_qp.ik.loop.solve`, one after the other.
 
     Each trial gets a fresh strategy instance (``solve`` also calls its
     ``reset``) and runs without a trace. Any exception raised while building the
@@ -177,7 +177,7 @@ def run_chunk(job: Job) -> list[TrialRow]:
 
 
 def run_batch(job: Job) -> list[TrialRow]:
-    """Run every trial of ``job`` in lockstep with :func:`ckik_qp.batch.solve_batch`.
+    """Run every trial of ``job`` in lockstep with :func:`ckik_qp.ik.batch.solve_batch`.
 
     The default engine of ``ckik sweep``. Strategies with a compiled step (CRMRC,
     DRM) run the whole chunk in one compiled kernel; others step their trials in a

@@ -8,7 +8,7 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
-from ckik_qp.loop import IKResult, solve
+from ckik_qp.ik.loop import IKResult, solve
 
 from .config import CaseFile, StrategySpec, load_case_file, strategy_specs
 

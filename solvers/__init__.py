@@ -1,13 +1,16 @@
 """IK strategies for ckik-qp, one per module, and their registry.
 
-A new strategy is one module here and one ``REGISTRY.register`` line below.
+A new strategy is one module here and one ``REGISTRY.register`` line below, or
+no edit at all as a plugin (``{name: "module:Class"}`` in YAML, or the
+``ckik_qp.strategies`` entry-point group; :mod:`ckik_qp.ik.registry`).
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from ckik_qp.strategy import Strategy, StrategyRegistry
+from ckik_qp.ik.registry import StrategyRegistry
+from ckik_qp.ik.strategy import Strategy
 
 from .crmrc import CRMRC
 from .drm import DRM
@@ -24,12 +27,12 @@ REGISTRY.register(WLN)
 
 
 def available() -> list[str]:
-    """Names of the registered strategies."""
+    """Names of the package's registered strategies."""
     return REGISTRY.names()
 
 
 def create(spec: Any, **defaults: Any) -> Strategy:
-    """Build a strategy from a name or ``{name: ..., <parameter>: ...}`` mapping."""
+    """Build a strategy from a name, ``"module:Class"`` or a ``{name: ..., <parameter>: ...}`` mapping."""
     return REGISTRY.create(spec, defaults=defaults)
 
 

@@ -11,12 +11,71 @@ paper's Sec. II.B analyses with eq. 8).
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
 from ckik_qp import validation as val
-from ckik_qp.compiled import KERNEL_CRMRC
-from ckik_qp.kernels import crmrc_velocity
-from ckik_qp.strategy import Step, StepProblem, Strategy
+from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.workspace import workspace_size
+from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
+from ckik_qp.ik.strategy import Strategy
+from ckik_qp.linalg.kernels import damped_solve_masked, uniform_scale_kernel
+from ckik_qp.validation import FloatArray
+
+
+@jit
+def crmrc_velocity(
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    damping: float,
+    qd_max: FloatArray,
+    scaling: bool,
+    out: FloatArray,
+    ws: FloatArray,
+    free: Any,
+) -> float:
+    """CRMRC's joint velocity (eq. 11, then eq. 12 when ``scaling``); returns the scale.
+
+    ``free`` is a boolean workspace of ``n`` entries (set to all-true here).
+    """
+    n = J.shape[1]
+    free[:] = True
+    twist = ws[0:6]
+    for i in range(3):
+        twist[i] = v[i]
+        twist[3 + i] = w[i]
+    damped_solve_masked(J, 0, 6, free, twist, damping, out, 0.0, ws[6:])
+    s = 1.0
+    if scaling:
+        s = uniform_scale_kernel(out, qd_max)
+        for i in range(n):
+            out[i] *= s
+    return s
+
+
+@step_kernel(workspace_size=workspace_size)
+def crmrc_step(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+    state: FloatArray,
+    ws: FloatArray,
+    qd: FloatArray,
+    held: Any,
+) -> float:
+    """The compiled step (ABI of :mod:`ckik_qp.ik.compiled_step`); ``params = (damping, scaling)``.
+
+    Holds nothing: the loop's guard clamps afterwards.
+    """
+    s = crmrc_velocity(J, v, w, params[0], qd_max, params[1] != 0.0, qd, ws, held)
+    held[:] = False
+    return s
 
 
 class CRMRC(Strategy):
@@ -36,13 +95,5 @@ class CRMRC(Strategy):
         super().__init__(damping=damping)
         self.scaling = val.flag("scaling", scaling)
 
-    def compute(self, problem: StepProblem) -> Step:
-        qd = np.empty(problem.n)
-        ws, bws = self._workspace(problem.n)
-        s = crmrc_velocity(
-            problem.jacobian, problem.v, problem.w, self.damping, problem.qd_max, self.scaling, qd, ws, bws
-        )
-        return Step(qd, scale=s)
-
-    def batch_kernel(self) -> tuple[int, tuple[float, ...]]:
-        return KERNEL_CRMRC, (self.damping, float(self.scaling), 0.0)
+    def compiled_step(self) -> CompiledStep:
+        return CompiledStep(crmrc_step, (self.damping, float(self.scaling)))

@@ -18,14 +18,104 @@ One iteration:
 
 from __future__ import annotations
 
-import numpy as np
+from typing import Any
 
 from ckik_qp import validation as val
-from ckik_qp.compiled import KERNEL_DRM
-from ckik_qp.kernels import drm_velocity
-from ckik_qp.strategy import Step, StepProblem, Strategy
+from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.workspace import workspace_size
+from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
+from ckik_qp.ik.strategy import Strategy
+from ckik_qp.linalg.kernels import damped_solve_masked, prioritized_masked, uniform_scale_kernel
+from ckik_qp.validation import FloatArray
 
 PRIORITY_MODES = ("reduced", "always")
+
+
+@jit
+def drm_velocity(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    damping: float,
+    scaling: bool,
+    always: bool,
+    out: FloatArray,
+    free: Any,
+    ws: FloatArray,
+) -> float:
+    """DRM's joint velocity (Sec. II.B, Fig. 3); ``free`` receives the free mask.
+
+    Returns the scale of eq. (12). The limit test is ``q + dt qd`` computed exactly
+    as :func:`ckik_qp.ik.strategy.integrate` does.
+    """
+    n = q.shape[0]
+    m = 6  # rows of J (a literal: the solves below then unroll, as in crmrc_velocity)
+    for i in range(n):
+        free[i] = True
+    twist = ws[0:6]
+    for i in range(3):
+        twist[i] = v[i]
+        twist[3 + i] = w[i]
+    rest = ws[6:]
+    s = 1.0
+    while True:
+        k = 0
+        for i in range(n):
+            if free[i]:
+                k += 1
+        if k == 0:
+            for i in range(n):
+                out[i] = 0.0
+            return 1.0
+        if always or k < m:
+            prioritized_masked(J, free, v, w, damping, out, rest)
+        else:
+            damped_solve_masked(J, 0, m, free, twist, damping, out, 0.0, rest)
+        s = 1.0
+        if scaling:
+            s = uniform_scale_kernel(out, qd_max)
+            for i in range(n):
+                out[i] *= s
+        dropped = False
+        for i in range(n):
+            if free[i]:
+                qn = q[i] + dt * out[i]
+                if qn > upper[i] or qn < lower[i]:
+                    free[i] = False
+                    dropped = True
+        if not dropped:
+            return s
+
+
+@step_kernel(workspace_size=workspace_size)
+def drm_step(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+    state: FloatArray,
+    ws: FloatArray,
+    qd: FloatArray,
+    held: Any,
+) -> float:
+    """The compiled step (ABI of :mod:`ckik_qp.ik.compiled_step`); ``params = (damping, scaling, always)``.
+
+    ``held`` receives the dropped variables (the complement of the free mask).
+    """
+    s = drm_velocity(q, J, v, w, lower, upper, qd_max, dt, params[0], params[1] != 0.0, params[2] != 0.0, qd, held, ws)
+    for i in range(held.shape[0]):
+        held[i] = not held[i]
+    return s
 
 
 class DRM(Strategy):
@@ -47,21 +137,5 @@ class DRM(Strategy):
         self.scaling = val.flag("scaling", scaling)
         self.priority = val.choice("priority", priority, PRIORITY_MODES)
 
-    def compute(self, problem: StepProblem) -> Step:
-        n = problem.n
-        qd = np.empty(n)
-        free = np.empty(n, bool)
-        s = drm_velocity(
-            *problem.kernel_inputs(),
-            problem.dt,
-            self.damping,
-            self.scaling,
-            self.priority == "always",
-            qd,
-            free,
-            self._workspace(n)[0],
-        )
-        return Step(qd, held=~free, scale=s)
-
-    def batch_kernel(self) -> tuple[int, tuple[float, ...]]:
-        return KERNEL_DRM, (self.damping, float(self.scaling), float(self.priority == "always"))
+    def compiled_step(self) -> CompiledStep:
+        return CompiledStep(drm_step, (self.damping, float(self.scaling), float(self.priority == "always")))

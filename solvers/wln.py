@@ -27,83 +27,37 @@ down as it approaches a limit and moves freely away from it. WLN does not
 guarantee the limits: the loop's guard clamps, as for CRMRC. Optionally the result
 is scaled by eq. (12).
 
-:meth:`WLN.compute` runs the compiled kernel :func:`ckik_qp.kernels_wln.wln_velocity`;
-:func:`reference_step` and :func:`joint_limit_cost` here are the readable numpy
-reference the tests compare it with.
+Compiled step
+-------------
+
+The step is one compiled kernel (:func:`wln_velocity`), run by the loop through
+the compiled-step ABI and by :meth:`WLN.compute`. The previous step's
+``|dH/dq|`` is per-run state: ``state[1]`` is 1 once a step has been taken (0 at
+the start of a run: no history), ``state[2:]`` the magnitudes (``state[0]`` is the
+ABI's status entry). The same formulas in the same order as Chan and Dubey's
+criterion and weights (including the cases at or a hair from a limit), the
+holding loop for variables at a limit, eq. (11) on the column-scaled Jacobian
+(:func:`ckik_qp.linalg.kernels.damped_solve_flat`) and eq. (12); with every
+weight 1 the kernel is CRMRC's bit for bit. An independent numpy version is the
+test oracle (``tests/reference/wln.py``).
 """
 
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.compiled import KERNEL_WLN
-from ckik_qp.kernels_wln import wln_velocity
-from ckik_qp.linalg import damped_solve, uniform_scale
-from ckik_qp.robot import Robot
-from ckik_qp.strategy import Step, StepProblem, Strategy
+from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.workspace import workspace_size
+from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
+from ckik_qp.ik.strategy import Step, StepProblem, Strategy
+from ckik_qp.linalg.kernels import damped_solve_flat, uniform_scale_kernel
+from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
-
-
-@dataclass(frozen=True)
-class LimitCost:
-    """Chan and Dubey's joint-limit criterion at one configuration.
-
-    Attributes:
-        value: ``H(q)`` (dimensionless; ``inf`` if a bounded variable is at or
-            beyond a limit).
-        gradient: ``(n,)`` ``dH/dq_i`` (1/mm or 1/rad); ``+inf`` at or above an
-            upper limit, ``-inf`` at or below a lower limit, 0 for variables
-            without two finite limits.
-        bounded: ``(n,)`` variables with two finite limits (the others do not
-            enter ``H``: ``phi``, ``delta_t``).
-        at_limit: ``(n,)`` bounded variables whose gradient is infinite (at or
-            beyond a limit, or so close that ``dH/dq`` overflows).
-    """
-
-    value: float
-    gradient: FloatArray
-    bounded: BoolArray
-    at_limit: BoolArray
-
-
-def joint_limit_cost(q: FloatArray, lower: FloatArray, upper: FloatArray) -> LimitCost:
-    """Evaluate ``H`` and ``dH/dq`` of Chan and Dubey (see the module docstring).
-
-    Args:
-        q: ``(n,)`` configuration (mm, rad).
-        lower: ``(n,)`` lower limits (``-inf`` where unbounded).
-        upper: ``(n,)`` upper limits (``+inf`` where unbounded).
-    """
-    q = np.asarray(q, dtype=float)
-    bounded = np.isfinite(lower) & np.isfinite(upper)
-    gradient = np.zeros(q.shape[0])
-    value = 0.0
-    # A scalar loop: n is small, and each case (inside, at or beyond a limit, an
-    # overflowing gradient a hair from a limit) reads as what it is.
-    for i in np.flatnonzero(bounded).tolist():
-        qi, lo, hi = float(q[i]), float(lower[i]), float(upper[i])
-        d_hi, d_lo = hi - qi, qi - lo
-        if d_hi <= 0.0:
-            gradient[i], value = math.inf, math.inf
-            continue
-        if d_lo <= 0.0:
-            gradient[i], value = -math.inf, math.inf
-            continue
-        span2 = (hi - lo) * (hi - lo)
-        side = 2.0 * qi - hi - lo
-        prod = d_hi * d_lo
-        if prod == 0.0 or prod * prod == 0.0:  # underflow: H, dH/dq beyond the floats
-            value = value + span2 / (4.0 * prod) if prod > 0.0 else math.inf
-            gradient[i] = math.copysign(math.inf, side)
-            continue
-        value += span2 / (4.0 * prod)
-        gradient[i] = span2 * side / (4.0 * prod * prod)  # overflows to +-inf, never NaN
-    at_limit = bounded & ~np.isfinite(gradient)
-    return LimitCost(value, gradient, bounded, at_limit)
 
 
 @dataclass(frozen=True)
@@ -123,74 +77,190 @@ class WLNInfo:
     cost: float
 
 
-def reference_weights(problem: StepProblem, previous: FloatArray | None) -> tuple[FloatArray, BoolArray, LimitCost]:
-    """Chan and Dubey's weights at ``problem.q`` against the previous step's ``|dH/dq|``.
+def wln_state_size(n: int) -> int:
+    """State entries of a WLN trial for ``n`` variables: the ABI's status, a flag and ``|dH/dq|``."""
+    return n + 2
 
-    Args:
-        problem: The step problem.
-        previous: ``|dH/dq|`` of the previous step of this run, or ``None`` on the
-            first step (every ``Delta |dH/dq_i|`` then counts as 0: weighted).
 
-    Returns:
-        ``(w, increasing, cost)``: ``w`` is ``inf`` for variables at a limit
-        (their final weight is decided by the step); ``increasing`` marks the
-        bounded variables in the weighted branch (never ``phi``, ``delta_t``,
-        whose weight is always 1).
+@jit
+def limit_gradient(q: FloatArray, lower: FloatArray, upper: FloatArray, grad: FloatArray) -> float:
+    """Chan and Dubey's ``H(q)`` (returned) and ``dH/dq`` (into ``grad``).
+
+    .. math::
+
+        H = \\sum_i \\frac{(q_{i,max} - q_{i,min})^2}{4 (q_{i,max} - q_i)(q_i - q_{i,min})},\\quad
+        \\frac{\\partial H}{\\partial q_i} =
+            \\frac{(q_{i,max} - q_{i,min})^2 (2 q_i - q_{i,max} - q_{i,min})}
+                 {4 (q_{i,max} - q_i)^2 (q_i - q_{i,min})^2}
+
+    over the variables with two finite limits (0 for the others); ``+inf`` at or
+    above an upper limit, ``-inf`` at or below a lower one, ``+-inf`` where the
+    product of the distances underflows (``joint_limit_cost`` of ``solvers.wln``).
     """
-    cost = joint_limit_cost(problem.q, problem.lower, problem.upper)
-    mag = np.abs(cost.gradient)
-    if previous is None or previous.shape != mag.shape:
-        increasing = np.ones(mag.shape, bool)
-    else:
-        # Coming off a limit (previous |dH/dq| infinite) is a decrease.
-        with np.errstate(invalid="ignore"):
-            increasing = np.where(np.isinf(previous), np.isinf(mag), mag >= previous)
-    increasing &= cost.bounded
-    w = np.where(increasing, 1.0 + mag, 1.0)
-    w = np.where(cost.at_limit, np.inf, w)
-    return w, increasing, cost
+    value = 0.0
+    for i in range(q.shape[0]):
+        grad[i] = 0.0
+        lo = lower[i]
+        hi = upper[i]
+        if not (math.isfinite(lo) and math.isfinite(hi)):
+            continue
+        qi = q[i]
+        d_hi = hi - qi
+        d_lo = qi - lo
+        if d_hi <= 0.0:
+            grad[i] = math.inf
+            value = math.inf
+            continue
+        if d_lo <= 0.0:
+            grad[i] = -math.inf
+            value = math.inf
+            continue
+        span2 = (hi - lo) * (hi - lo)
+        side = 2.0 * qi - hi - lo
+        prod = d_hi * d_lo
+        if prod == 0.0 or prod * prod == 0.0:  # underflow: H, dH/dq beyond the floats
+            value = value + span2 / (4.0 * prod) if prod > 0.0 else math.inf
+            grad[i] = math.copysign(math.inf, side)
+            continue
+        value += span2 / (4.0 * prod)
+        grad[i] = span2 * side / (4.0 * prod * prod)
+    return value
 
 
-def reference_step(
-    problem: StepProblem, damping: float, scaling: bool, previous: FloatArray | None
-) -> tuple[Step, FloatArray]:
-    """One WLN step in numpy: the readable reference of the compiled kernel.
+@jit
+def wln_velocity(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    damping: float,
+    scaling: bool,
+    state: FloatArray,
+    out: FloatArray,
+    held: Any,
+    report: FloatArray,
+    ws: FloatArray,
+) -> float:
+    """WLN's joint velocity; updates the per-run ``state``; returns the scale of eq. (12).
 
-    :meth:`WLN.compute` runs :func:`ckik_qp.kernels_wln.wln_velocity`, which
-    computes the same formulas in scalar loops; the only difference is the solve
-    of eq. (11) (a Cholesky kernel there, numpy's LU / SVD here), so the two agree
-    to rounding (``tests/test_wln.py``).
+    .. math:: \\dot q = D (J D)^{\\dagger} [v; \\omega], \\qquad D = W^{-1/2}
+
+    with ``w_i = 1 + |dH/dq_i|`` if ``|dH/dq_i|`` did not decrease since the
+    previous step (or there is none) and 1 otherwise; a variable at a limit gets
+    ``D_i = 1`` and is held (``D_i = 0``) once the solution would push it out,
+    repeating the solve until no further variable has to be held.
 
     Args:
-        problem: The step problem.
-        damping: ``lambda`` of eq. (11), >= 0.
+        q, J, v, w, lower, upper, qd_max: The step problem (mm, rad, s).
+        damping: ``lambda`` of eq. (11).
         scaling: Apply eq. (12).
-        previous: ``|dH/dq|`` of the previous step of this run (``None`` on the first).
-
-    Returns:
-        ``(step, gradient_magnitudes)``: the step (``info["wln"]`` a
-        :class:`WLNInfo`) and ``|dH/dq|`` at ``problem.q``, the ``previous`` of
-        the next step.
+        state: ``(n + 1,)`` per-run state (:func:`wln_state_size`), zero at the
+            start of a run.
+        out: ``(n,)`` receives the joint velocity.
+        held: ``(n,)`` boolean, receives the variables held at a limit.
+        report: ``(1 + 2 n,)`` receives ``[H(q), weights used (inf: held),
+            increasing (1.0/0.0: bounded, not at a limit, weighted branch)]``.
+        ws: Workspace (:func:`ckik_qp.kernels.workspace`).
     """
-    w, increasing, cost = reference_weights(problem, previous)
-    J, x = problem.jacobian, problem.twist
-    at_limit = cost.at_limit
-    side = np.sign(cost.gradient)  # +1 at an upper limit, -1 at a lower one
-    held = np.zeros(problem.n, bool)
-    # D = W^{-1/2}: qd = D (J D)^dagger x is the weighted solution (eq. 11 on J D).
-    D = np.where(at_limit, 1.0, 1.0 / np.sqrt(w))
+    n = q.shape[0]
+    grad = ws[0:n]
+    D = ws[n : 2 * n]
+    ones = ws[2 * n : 3 * n]
+    y = ws[3 * n : 4 * n]
+    side = ws[4 * n : 5 * n]  # sign of dH/dq where at a limit, 0 elsewhere
+    JD = ws[5 * n : 11 * n]  # J D, flat row-major (6, n)
+    twist = ws[11 * n : 11 * n + 6]
+    rest = ws[11 * n + 6 :]
+    value = limit_gradient(q, lower, upper, grad)
+    have_prev = state[0] != 0.0
+    for i in range(n):
+        g = grad[i]
+        mag = abs(g)
+        bounded = math.isfinite(lower[i]) and math.isfinite(upper[i])
+        at_limit = bounded and not math.isfinite(g)
+        if have_prev:
+            prev = state[1 + i]
+            # Coming off a limit (previous |dH/dq| infinite) is a decrease.
+            increasing = math.isinf(mag) if math.isinf(prev) else mag >= prev
+        else:
+            increasing = True
+        increasing = increasing and bounded
+        wi = 1.0 + mag if increasing else 1.0
+        side[i] = 0.0
+        if at_limit:
+            wi = math.inf
+            side[i] = 1.0 if g > 0.0 else -1.0
+        D[i] = 1.0 if at_limit else 1.0 / math.sqrt(wi)
+        report[1 + i] = wi
+        report[1 + n + i] = 1.0 if increasing and not at_limit else 0.0
+        held[i] = False
+        ones[i] = 1.0
+    for i in range(3):
+        twist[i] = v[i]
+        twist[3 + i] = w[i]
     while True:
-        qd = D * damped_solve(J * D, x, damping)
-        outward = at_limit & ~held & (side * qd > 0.0)
-        if not outward.any():
+        for r in range(6):
+            for c in range(n):
+                JD[n * r + c] = J[r, c] * D[c]
+        damped_solve_flat(JD, n, ones, twist, damping, y, 0.0, rest)
+        for i in range(n):
+            out[i] = D[i] * y[i]
+        outward = False
+        for i in range(n):
+            if side[i] != 0.0 and not held[i] and side[i] * out[i] > 0.0:
+                held[i] = True
+                D[i] = 0.0
+                outward = True
+        if not outward:
             break
-        held |= outward
-        D[outward] = 0.0
-    qd[held] = 0.0
-    s = float(uniform_scale(qd, problem.qd_max)) if scaling else 1.0
-    used = np.where(at_limit, np.where(held, np.inf, 1.0), w)
-    info = WLNInfo(used, increasing & ~at_limit, cost.value)
-    return Step(qd * s, held=held, scale=s, info={"wln": info}), np.abs(cost.gradient)
+    for i in range(n):
+        if held[i]:
+            out[i] = 0.0
+    s = uniform_scale_kernel(out, qd_max) if scaling else 1.0
+    state[0] = 1.0
+    for i in range(n):
+        state[1 + i] = abs(grad[i])
+        out[i] *= s
+        if side[i] != 0.0:
+            report[1 + i] = math.inf if held[i] else 1.0
+    report[0] = value
+    return s
+
+
+def _report_size(n: int) -> int:
+    return 1 + 2 * n
+
+
+def wln_workspace_size(n: int) -> int:
+    """Workspace entries of :func:`wln_step`: its report and the kernel's scratch."""
+    return _report_size(n) + workspace_size(n)
+
+
+@step_kernel(state_size=wln_state_size, workspace_size=wln_workspace_size)
+def wln_step(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+    state: FloatArray,
+    ws: FloatArray,
+    qd: FloatArray,
+    held: Any,
+) -> float:
+    """The compiled step (ABI of :mod:`ckik_qp.ik.compiled_step`); ``params = (damping, scaling)``.
+
+    The kernel's history is ``state[1:]``; its report is carved from ``ws``.
+    """
+    k = 1 + 2 * q.shape[0]
+    return wln_velocity(q, J, v, w, lower, upper, qd_max, params[0], params[1] != 0.0, state[1:], qd, held, ws[:k], ws[k:])
 
 
 class WLN(Strategy):
@@ -207,10 +277,8 @@ class WLN(Strategy):
     it would point out of its range; the solve is repeated until no held variable
     remains to add. No NaN arises, and ``Step.held`` marks those variables.
 
-    :meth:`compute` runs the compiled kernel :func:`ckik_qp.kernels_wln.wln_velocity`
-    (also used by the batched engine through :meth:`batch_kernel`, with the
-    history in the per-trial state vector); :func:`reference_step` is the same
-    algorithm in numpy.
+    The loop runs the compiled step :func:`wln_step` (history in the per-trial
+    state); :meth:`compute` runs the same kernel and adds ``Step.info["wln"]``.
 
     Args:
         damping: ``lambda`` of eq. (11), >= 0 (0: the weighted Moore-Penrose solution).
@@ -223,47 +291,39 @@ class WLN(Strategy):
     def __init__(self, *, damping: float = 1e-6, scaling: bool = True) -> None:
         super().__init__(damping=damping)
         self.scaling = val.flag("scaling", scaling)
-        #: Per-run state of the kernel: ``[has history, |dH/dq| of the previous step]``.
-        self._state: FloatArray | None = None
+        self._state: FloatArray | None = None  # compute()'s state: the ABI state of wln_step
 
     def reset(self, robot: Robot) -> None:
         """Forget the previous step's gradient (called before each run)."""
+        super().reset(robot)
         self._state = None
 
     @property
     def previous(self) -> FloatArray | None:
         """``|dH/dq|`` of the previous step of this run (``None`` before the first)."""
         st = self._state
-        return None if st is None or st[0] == 0.0 else st[1:].copy()
-
-    def weights(self, problem: StepProblem) -> tuple[FloatArray, BoolArray, LimitCost]:
-        """Chan and Dubey's weights at ``problem.q`` against the stored previous step.
-
-        :func:`reference_weights` with :attr:`previous`; does not update the
-        stored gradient (:meth:`compute` does).
-        """
-        return reference_weights(problem, self.previous)
+        return None if st is None or st[1] == 0.0 else st[2:].copy()
 
     def compute(self, problem: StepProblem) -> Step:
         n = problem.n
         st = self._state
-        if st is None or st.shape[0] != n + 1:
-            st = self._state = np.zeros(n + 1)
+        if st is None or st.shape[0] != wln_state_size(n):
+            st = self._state = np.zeros(wln_state_size(n))
         qd = np.empty(n)
         held = np.empty(n, bool)
         report = np.empty(1 + 2 * n)
         s = wln_velocity(
-            *problem.kernel_inputs(),
+            *problem.kernel_inputs()[:7],
             self.damping,
             self.scaling,
-            st,
+            st[1:],
             qd,
             held,
             report,
-            self._workspace(n)[0],
+            self._step_memory(n, 1, workspace_size(n))[1],
         )
         info = WLNInfo(report[1 : 1 + n].copy(), report[1 + n :] != 0.0, float(report[0]))
         return Step(qd, held=held, scale=s, info={"wln": info})
 
-    def batch_kernel(self) -> tuple[int, tuple[float, ...]]:
-        return KERNEL_WLN, (self.damping, float(self.scaling))
+    def compiled_step(self) -> CompiledStep:
+        return CompiledStep(wln_step, (self.damping, float(self.scaling)))

@@ -14,7 +14,7 @@ from collections.abc import Callable
 
 import numpy as np
 
-from ckik_qp.rotations import log_so3
+from ckik_qp.model.rotations import log_so3
 
 Pose = tuple[np.ndarray, np.ndarray]
 

@@ -187,7 +187,7 @@ def random_pairs_half_at_limit(robot: Robot, count: int, seed: int) -> tuple[np.
 
 
 def assert_batch_trial_equals_single(batch: Any, i: int, single: Any) -> None:
-    """Trial ``i`` of a :class:`~ckik_qp.batch.BatchResult` has the single-trial loop's outcome, bit for bit."""
+    """Trial ``i`` of a :class:`~ckik_qp.ik.batch.BatchResult` has the single-trial loop's outcome, bit for bit."""
     assert batch.converged[i] == single.converged
     assert batch.iterations[i] == single.iterations
     assert batch.failure[i] == single.failure

@@ -26,12 +26,12 @@ import pytest
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, paper, solve
 from ckik_qp import activeset as aset
-from ckik_qp import qp as qpmod
-from ckik_qp.batch import solve_batch
+from ckik_qp.qp import problem as qpmod
+from ckik_qp.ik.batch import solve_batch
 from ckik_qp.compiled import KERNEL_HQP, compiled_step, state_size, step_failed, step_status
-from ckik_qp.hqp_step import hqp_state_size
+from solvers.hqp import hqp_state_size
 from ckik_qp.qp import QPProblem, QPStatus
-from ckik_qp.strategy import integrate
+from ckik_qp.ik.strategy import integrate
 from solvers.hqp import HQP
 
 from .problems import ROBOTS, TABLE3, limit_problem, qp_problems, random_configurations, target_of
@@ -417,9 +417,9 @@ _NO_NUMBA_SCRIPT = textwrap.dedent(
     sol = aset.solve_bls(M, r, 1e-3, -np.ones(7), np.ones(7), A, b)
     out["bls"] = [float(x).hex() for x in sol.x]
     if {failure}:  # a level-1 failure (iteration cap 0) in the plain-Python kernels: loop and batch agree
-        import ckik_qp.hqp_step as hs
+        import solvers.hqp as hs
         from ckik_qp import QPError
-        from ckik_qp.batch import solve_batch
+        from ckik_qp.ik.batch import solve_batch
         hs.default_max_iterations = lambda n, m: 0
         make = lambda: solvers.create({{"name": "hqp", "backend": "activeset"}})
         single = solve(robot, make(), start, target_of(robot, goal), LoopSettings(max_iterations=5))

@@ -7,7 +7,7 @@ import pytest
 
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, Target, solve
-from ckik_qp.batch import solve_batch
+from ckik_qp.ik.batch import solve_batch
 
 from .problems import (
     ROBOTS,

@@ -12,7 +12,7 @@ import pytest
 
 import solvers
 from ckik_qp import LoopSettings, solve
-from ckik_qp.batch import solve_batch
+from ckik_qp.ik.batch import solve_batch
 from ckik_qp.compiled import KERNEL_CRMRC, KERNEL_DRM, KERNEL_SNS, KERNEL_WLN, state_size
 
 from .problems import (
@@ -88,7 +88,7 @@ assert not k.HAVE_NUMBA
 sys.path.insert(0, {root!r})
 import solvers
 from ckik_qp import LoopSettings
-from ckik_qp.batch import solve_batch
+from ckik_qp.ik.batch import solve_batch
 from tests.problems import ROBOTS, limit_problem, random_pairs_half_at_limit
 out = {{"steps": [], "batch": []}}
 for name in ("one_segment", "paper", "three_segment"):

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from ckik_qp import backbone, forward, forward_and_jacobian, frames
-from ckik_qp.arc import SERIES_BELOW, arc_functions
+from ckik_qp.model.arc import SERIES_BELOW, arc_functions
 from ckik_qp.kernels import arc_scalar
-from ckik_qp.kinematics import forward_and_jacobian_reference
+from ckik_qp.model.kinematics import forward_and_jacobian_reference
 
 from .jacobian_check import assert_jacobian_matches
 from .problems import ROBOTS, random_configurations, special_configurations
@@ -171,7 +171,7 @@ def test_kernels_without_numba_match_reference():
     code = (
         "import numpy as np, ckik_qp.kernels as k; assert not k.HAVE_NUMBA\n"
         "from ckik_qp import paper, forward_and_jacobian\n"
-        "from ckik_qp.kinematics import forward_and_jacobian_reference as ref\n"
+        "from ckik_qp.model.kinematics import forward_and_jacobian_reference as ref\n"
         "r = paper(); q = np.array([50.0, 0.3, 1e-7, 0.2, 1.9, -2.0])\n"
         "a, b = forward_and_jacobian(r, q), ref(r, q)\n"
         "print(max(float(np.abs(x - y).max()) for x, y in zip(a, b)))\n"

@@ -18,7 +18,7 @@ each test tried.
 * ``log_so3(exp_so3(r))`` returns ``r`` (the same rotation at ``pi``) for angles
   up to and including ``pi``, and the scalar kernel ``log_so3_scalar`` agrees.
 * DRM, HQP and SNS never return a velocity outside
-  :meth:`~ckik_qp.strategy.StepProblem.step_bounds`, and
+  :meth:`~ckik_qp.ik.strategy.StepProblem.step_bounds`, and
   ``integrate(q, qd, dt)`` stays within the limits exactly, from any
   configuration of the box (limits included) and any commanded twist.
 * The case, sweep and tracking loaders, fed random YAML documents and mutated
@@ -42,7 +42,7 @@ import solvers
 from ckik_qp import Robot, Segment, StepProblem, forward, forward_and_jacobian, integrate
 from ckik_qp.exceptions import CkikError
 from ckik_qp.kernels import log_so3_scalar
-from ckik_qp.rotations import exp_so3, log_so3
+from ckik_qp.model.rotations import exp_so3, log_so3
 from experiments.config import parse_case_file
 from experiments.runner import config_path
 from experiments.sweep_config import parse_sweep

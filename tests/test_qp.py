@@ -212,7 +212,7 @@ def test_every_supported_backend_has_an_adapter_with_documented_settings():
     for name in BACKENDS:
         cls = qp.backend_class(name)
         assert cls.name == name and 0 < cls.tolerance <= 1e-9
-        assert cls.__doc__ and cls.__module__.startswith("ckik_qp.qp_backends.")
+        assert cls.__doc__ and cls.__module__.startswith("ckik_qp.qp.backends.")
     # OSQP's default eps of 1e-3 is not what the adapter uses.
     osqp_cls = qp.backend_class("osqp") if "osqp" in BACKENDS else None
     if osqp_cls is not None:

@@ -4,7 +4,7 @@ Two tables drive most of this file:
 
 * :data:`BAD_PYTHON`: one entry per bad argument of a constructor or entry point
   (``Robot``, ``Segment``, ``Robot.from_mapping``, ``LoopSettings``, ``Target``,
-  every strategy, the QP backends, ``ckik_qp.paths``, ``solve``, ``solve_batch``,
+  every strategy, the QP backends, ``ckik_qp.model.paths``, ``solve``, ``solve_batch``,
   ``track``); each must raise :class:`~ckik_qp.exceptions.InvalidInput` (or
   :class:`~ckik_qp.exceptions.UnknownName`) whose message names the field, the
   bad value and what was expected. Any other exception is a crash and fails.
@@ -56,11 +56,11 @@ from ckik_qp import (
     paths,
     solve,
 )
-from ckik_qp import loop as loop_module
-from ckik_qp import qp as qp_module
-from ckik_qp.batch import solve_batch
+from ckik_qp.ik import loop as loop_module
+from ckik_qp.qp import problem as qp_module
+from ckik_qp.ik.batch import solve_batch
 from ckik_qp.qp import QPBackend, QPProblem, QPStatus, RawResult, create_backend
-from ckik_qp.tracking import track
+from ckik_qp.ik.tracking import track
 from experiments import engine as engine_module
 from experiments.store import TIMING_COLUMNS, load_trials
 from experiments.sweep import run_sweep
@@ -920,7 +920,7 @@ class _PoisonedAdvance:
 @pytest.mark.parametrize("name", ["crmrc", "drm", "hqp", "sns", "wln"])
 def test_a_non_finite_jacobian_ends_the_run_as_non_finite(monkeypatch, name):
     """The real kernel computes a NaN Jacobian and pose error at the 5th evaluation; the loops stop there."""
-    import ckik_qp.batch as batch_module
+    import ckik_qp.ik.batch as batch_module
 
     real_advance = loop_module._advance
     monkeypatch.setattr(loop_module, "_advance", _PoisonedAdvance(real_advance, 4))
@@ -958,7 +958,7 @@ def test_overflowing_numbers_end_every_engine_as_non_finite(name, label, robot, 
 #: Python functions, so a fault can be injected into the very code the batch loop runs.
 _COMPILED_PATH_SCRIPT = r"""
 import json, numpy as np, solvers
-import ckik_qp.batch as batch, ckik_qp.compiled as compiled, solvers.drm as drm_module, ckik_qp.loop as loop
+import ckik_qp.ik.batch as batch, ckik_qp.compiled as compiled, solvers.drm as drm_module, ckik_qp.ik.loop as loop
 from ckik_qp import LoopSettings, Target, paper, solve
 from ckik_qp.kernels import HAVE_NUMBA
 R = paper(); Q0 = np.array([50.0, 0.0, 0.5, 0.0, 0.5, 0.0])
@@ -998,8 +998,8 @@ out["nan-jacobian"] = [b.compiled, str(b.failure[0]), int(b.iterations[0]), str(
 batch.evaluate, loop.evaluate = real_eval, real_eval
 
 # a QP failure inside the fused, compiled HQP step (backend "activeset") at its 4th call
-import ckik_qp.hqp_step as hs, solvers.hqp as hqp_module
-from ckik_qp.activeset import MAX_ITERATIONS
+import solvers.hqp as hs, solvers.hqp as hqp_module
+from ckik_qp.qp.activeset import MAX_ITERATIONS
 real_step = hs.hqp_step
 
 def failing_step(after):
@@ -1083,7 +1083,7 @@ GARBAGE = [
 
 @pytest.mark.parametrize(("kind", "status"), GARBAGE, ids=[g[0] for g in GARBAGE])
 def test_a_backend_returning_garbage_is_a_reported_failure_never_a_crash(monkeypatch, kind, status):
-    from ckik_qp.qp_backends.daqp import DAQPBackend
+    from ckik_qp.qp.backends.daqp import DAQPBackend
 
     monkeypatch.setattr(DAQPBackend, "_solve", _garbage(kind))
     problem = QPProblem.least_squares(np.eye(2), np.ones(2), 0.1, -np.ones(2), np.ones(2))

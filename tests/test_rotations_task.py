@@ -9,7 +9,7 @@ import pytest
 
 from ckik_qp import InvalidInput, Target, TwistMode, commanded_twist, paper, pose_error
 from ckik_qp.kernels import error_and_twist, log_so3_scalar, workspace
-from ckik_qp.rotations import angle_axis, exp_so3, log_so3
+from ckik_qp.model.rotations import angle_axis, exp_so3, log_so3
 
 
 def _random_rotvecs(count: int, seed: int) -> np.ndarray:

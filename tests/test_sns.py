@@ -10,9 +10,9 @@ import pytest
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, StepProblem, solve
 from ckik_qp.kernels import workspace
-from ckik_qp.kernels_sns import complement_inplace, safe_bounds, small_svd, sns_workspace_size
+from solvers.sns import complement_inplace, safe_bounds, small_svd, sns_workspace_size
 from ckik_qp.linalg import damped_pinv, damped_solve
-from ckik_qp.strategy import Step, integrate
+from ckik_qp.ik.strategy import Step, integrate
 from solvers.sns import SNS, reference_step, safe_step_bounds, scale_interval, task_scaling_factor
 
 from .problems import (

@@ -7,7 +7,7 @@ import pytest
 
 import solvers
 from ckik_qp import Failure, InvalidInput, LoopSettings, solve
-from ckik_qp.kernels_wln import limit_gradient
+from solvers.wln import limit_gradient
 from ckik_qp.linalg import damped_solve, uniform_scale
 from solvers.wln import joint_limit_cost, reference_step
 

@@ -26,7 +26,7 @@ from typing import Any
 import solvers
 from ckik_qp import validation as val
 from ckik_qp.qp import check_backend, installed_backends
-from ckik_qp.settings import MAX_ITERATIONS_LIMIT
+from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
 
 from ..bench_loop import (
     batch_rows,

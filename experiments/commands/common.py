@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.robot import PRESETS, Robot
+from ckik_qp.model.robot import PRESETS, Robot
 
 from ..yamlio import load_yaml
 

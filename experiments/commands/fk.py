@@ -7,7 +7,7 @@ import argparse
 import numpy as np
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.kinematics import forward
+from ckik_qp.model.kinematics import forward
 
 from .common import print_json, robot_argument
 

@@ -1,8 +1,8 @@
 """3-D drawings of the manipulator (the paper's Fig. 5(c) / 6(c)).
 
-Every point drawn comes from the model: :func:`ckik_qp.kinematics.backbone` gives
+Every point drawn comes from the model: :func:`ckik_qp.model.kinematics.backbone` gives
 the base stem, each bent segment sampled along its arc (eq. 14 at fractions of
-the segment), the rigid stems and the gripper; :func:`ckik_qp.kinematics.frames`
+the segment), the rigid stems and the gripper; :func:`ckik_qp.model.kinematics.frames`
 gives the gripper-tip frame ``{g}`` (eq. 18), used for the jaws and the tip
 marker. Nothing here re-derives the kinematics, so the drawn tip *is* FK's tip.
 
@@ -23,9 +23,9 @@ from matplotlib.lines import Line2D
 from mpl_toolkits.mplot3d import Axes3D  # type: ignore[import-untyped]
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.kinematics import backbone, frames
-from ckik_qp.robot import Robot
-from ckik_qp.task import Target
+from ckik_qp.model.kinematics import backbone, frames
+from ckik_qp.model.robot import Robot
+from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
 
 from ..runner import RunRecord
@@ -78,7 +78,7 @@ class PosePlot:
 
 
 def part_kinds(robot: Robot) -> tuple[str, ...]:
-    """Kind of every part of :func:`~ckik_qp.kinematics.backbone`: stem, then segment + stem/gripper."""
+    """Kind of every part of :func:`~ckik_qp.model.kinematics.backbone`: stem, then segment + stem/gripper."""
     kinds = ["stem"]
     for t in range(robot.n_segments):
         kinds += ["segment", "stem" if t + 1 < robot.n_segments else "gripper"]

@@ -22,7 +22,7 @@ from matplotlib.figure import Figure, SubFigure
 from PIL import Image
 
 from ckik_qp import validation as val
-from ckik_qp.robot import Robot
+from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray
 
 #: Output formats of every plotting command.

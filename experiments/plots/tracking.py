@@ -13,7 +13,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ckik_qp.tracking import TrackingResult
+from ckik_qp.ik.tracking import TrackingResult
 from ckik_qp.validation import FloatArray
 
 from .style import CLAMPED_COLOR, HELD_COLOR, Container, new_figure, runs, strategy_colors

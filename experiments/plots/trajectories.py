@@ -27,7 +27,7 @@ from matplotlib.axes import Axes
 from matplotlib.lines import Line2D
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.robot import Robot
+from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
 
 from ..runner import RunRecord

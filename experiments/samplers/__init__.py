@@ -16,7 +16,7 @@ from pathlib import Path
 from typing import Any
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
-from ckik_qp.robot import Robot
+from ckik_qp.model.robot import Robot
 
 from .base import Pair, Sampler, fold, trial_rng, wrap_angle
 from .file import FileSampler

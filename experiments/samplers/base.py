@@ -25,8 +25,8 @@ import numpy as np
 
 from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput, UnknownName
-from ckik_qp.robot import Robot
-from ckik_qp.task import Target
+from ckik_qp.model.robot import Robot
+from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
 
 from ..schema import StrictModel, validate

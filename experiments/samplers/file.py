@@ -38,7 +38,7 @@ import numpy as np
 from pydantic import Field
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.task import Target
+from ckik_qp.model.task import Target
 
 from ..config import TargetSpec, build_target
 from ..schema import Real, StrictModel, validate

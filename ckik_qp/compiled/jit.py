@@ -1,0 +1,66 @@
+"""numba set-up: the ``jit`` decorators every kernel uses, with the source-keyed cache.
+
+With numba installed (and ``CKIK_NO_NUMBA`` unset) the decorators compile lazily,
+on first call, and cache the machine code in the folder
+:func:`ckik_qp.compiled.cache.cache_dir` gives the defining module. Without numba
+they return the function unchanged: every kernel then runs as plain Python,
+slower but with the same results.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Callable
+from typing import Any, TypeVar, cast
+
+from ckik_qp.compiled.cache import cache_dir
+
+F = TypeVar("F", bound=Callable[..., Any])
+
+try:  # pragma: no cover - exercised by whichever environment runs the tests
+    if os.environ.get("CKIK_NO_NUMBA"):
+        raise ImportError("disabled by CKIK_NO_NUMBA")
+    import numba
+
+    _numba_config: Any = numba.config
+
+    def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
+        """``numba.njit`` of ``fn`` cached in its module's source-keyed folder.
+
+        Args:
+            fn: The Python function.
+            inline: Inline it (at numba's IR level) into its compiled callers.
+            signature: An explicit numba signature (then it compiles now, or loads
+                from the cache), or ``None`` to compile on first call.
+        """
+        folder = cache_dir(fn.__module__)
+        options: dict[str, Any] = {"cache": folder is not None, "fastmath": False}
+        options["inline"] = "always" if inline else "never"
+        decorate = numba.njit(signature, **options) if signature is not None else numba.njit(**options)
+        if folder is None:
+            return cast(F, decorate(fn))
+        previous = _numba_config.CACHE_DIR
+        _numba_config.CACHE_DIR = folder  # read when the dispatcher picks its cache locator
+        try:
+            return cast(F, decorate(fn))
+        finally:
+            _numba_config.CACHE_DIR = previous
+
+    HAVE_NUMBA = True
+except ImportError:  # pragma: no cover
+
+    def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
+        """Without numba: ``fn`` itself."""
+        return fn
+
+    HAVE_NUMBA = False
+
+
+def jit(fn: F) -> F:
+    """Compile ``fn`` with numba on first call, cached by its module's sources (:func:`njit`)."""
+    return njit(fn)
+
+
+def jit_inline(fn: F) -> F:
+    """:func:`jit`, inlined into its compiled callers: small helpers of hot loops."""
+    return njit(fn, inline=True)

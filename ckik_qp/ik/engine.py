@@ -1,0 +1,374 @@
+"""The two drivers of the IK loop and the set-up they share.
+
+:func:`run_trials` runs ``B`` independent trials (one robot, one strategy
+configuration, one set of loop settings; each trial its own start and targets)
+to their ends and fills a :class:`~ckik_qp.ik.rules.Trials` (and, when asked, a
+:class:`~ckik_qp.ik.rules.History`). It picks one of two drivers:
+
+* **the compiled loop** (:func:`_compiled_loop`) when the strategy declares a
+  compiled step (:meth:`~ckik_qp.ik.strategy.Strategy.compiled_step`): one
+  compiled call for the whole batch, which receives the step as a first-class
+  function (a numba ``FunctionType`` argument, so the loop is compiled once and
+  cached for every strategy) and calls it once per iteration;
+* **the Python loop** (:func:`_python_loop`) otherwise: per iteration it builds
+  the :class:`~ckik_qp.ik.strategy.StepProblem`, calls
+  :meth:`~ckik_qp.ik.strategy.Strategy.compute` and checks the :class:`Step`.
+
+Both apply the same compiled rules (:mod:`ckik_qp.ik.rules`), so the outcome of
+a trial is the same, bit for bit, in a batch of one and in a batch of thousands,
+and for a strategy's compiled step and its ``compute`` when both do the same
+arithmetic (the conformance tests check every registered strategy).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any, cast
+
+import numpy as np
+
+from ckik_qp.compiled.jit import HAVE_NUMBA, njit
+from ckik_qp.compiled.workspace import workspace
+from ckik_qp.exceptions import QPError
+from ckik_qp.ik import rules
+from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_signature
+from ckik_qp.ik.rules import Constants, History, Limits, Scratch, Trials, advance_trial, evaluate_trial, new_scratch
+from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
+from ckik_qp.ik.strategy import Step, StepProblem, Strategy
+from ckik_qp.model.robot import Robot
+from ckik_qp.model.task import TwistMode
+from ckik_qp.validation import BoolArray, FloatArray
+
+_F64 = np.dtype(float)
+_NO_HELD = np.zeros(0, bool)
+
+
+def step_limits(robot: Robot, settings: LoopSettings) -> tuple[FloatArray, BoolArray]:
+    """Lower limits the strategies see, and the mask of reflectable ``theta`` entries.
+
+    With ``theta_boundary = "limit"`` these are the robot's limits and no entry is
+    reflectable. With ``"reflect"``, every ``theta_t`` whose lower limit is 0 gets
+    the lower limit ``-theta_t,max`` and is marked reflectable.
+    """
+    lower = robot.lower.copy()
+    mask = np.zeros(robot.n, bool)
+    if settings.theta_boundary is ThetaBoundary.REFLECT:
+        for t in range(robot.n_segments):
+            i = 2 + 2 * t
+            if robot.lower[i] == 0.0:
+                lower[i] = -robot.upper[i]
+                mask[i] = True
+    return lower, mask
+
+
+def malformed_step(step: object, n: int) -> str | None:
+    """Why ``step`` is not a usable :class:`~ckik_qp.ik.strategy.Step` for ``n`` variables, or ``None``.
+
+    A strategy must return a ``Step`` whose ``qd`` is a real ``(n,)`` array and
+    whose ``held`` is ``None`` or an ``(n,)`` array. The loop ends a run whose
+    strategy returns anything else with ``non_finite`` and this text as the
+    status (instead of failing deep inside the update).
+    """
+    if not isinstance(step, Step):
+        return f"strategy returned {type(step).__name__}, not a Step"
+    qd = step.qd
+    if not isinstance(qd, np.ndarray) or qd.dtype.kind not in "fi":
+        return f"strategy returned a velocity of type {type(qd).__name__}, not a real array"
+    if qd.shape != (n,):
+        return f"strategy returned a velocity of shape {qd.shape}, not ({n},)"
+    held = step.held
+    if held is not None and (not isinstance(held, np.ndarray) or held.shape != (n,)):
+        return f"strategy returned a held mask of shape {np.shape(held)}, not ({n},)"
+    return None
+
+
+@dataclass(frozen=True)
+class Setup:
+    """The structures of one call of :func:`run_trials`."""
+
+    constants: Constants
+    limits: Limits
+    trials: Trials
+    history: History
+
+
+def make_setup(
+    robot: Robot,
+    cfg: LoopSettings,
+    starts: FloatArray,
+    target_positions: FloatArray,
+    target_rotations: FloatArray,
+    state_entries: int,
+    *,
+    follow: bool,
+    record: bool,
+) -> Setup:
+    """Allocate the run structures of ``B = len(starts)`` trials.
+
+    Args:
+        robot: The manipulator.
+        cfg: Loop settings.
+        starts: ``(B, n)`` validated start configurations.
+        target_positions: ``(B, K, 3)`` target positions, mm.
+        target_rotations: ``(B, K, 3, 3)`` target rotations.
+        state_entries: Entries of each trial's step state.
+        follow: Follow the ``K`` targets, one update each (``K - 1`` updates).
+        record: Keep the per-iteration history.
+    """
+    B, n = starts.shape
+    last = target_positions.shape[1] - 1 if follow else cfg.max_iterations
+    lower, reflectable = step_limits(robot, cfg)
+    constants = Constants(
+        float(cfg.dt),
+        float(cfg.v_lim),
+        float(cfg.w_lim),
+        float(cfg.position_tolerance),
+        float(cfg.orientation_tolerance),
+        float(cfg.stall_step),
+        int(last),
+        0 if follow else int(cfg.stall_iterations),
+        cfg.twist is TwistMode.SATURATED,
+        bool(follow),
+        bool(reflectable.any()),
+        bool(record),
+    )
+    limits = Limits(
+        np.array(robot.lengths, dtype=float),
+        np.array(robot.offsets, dtype=float),
+        np.ascontiguousarray(lower, dtype=float),
+        np.array(robot.upper, dtype=float),
+        np.array(robot.qd_max, dtype=float),
+        np.array(reflectable, dtype=bool),
+    )
+    trials = Trials(
+        np.array(starts, dtype=float),
+        np.ascontiguousarray(target_positions, dtype=float),
+        np.ascontiguousarray(target_rotations, dtype=float),
+        np.full(B, rules.RUNNING, np.int64),
+        np.zeros(B, np.int64),
+        np.zeros(B),
+        np.zeros(B),
+        np.full(B, np.inf),
+        np.zeros(B),
+        np.zeros(B, np.int64),
+        np.zeros(B),
+        np.zeros(B, np.int64),
+        np.zeros(B, np.int64),
+        np.zeros((B, state_entries)),
+    )
+    rows = last if record else 0
+    history = History(
+        np.zeros((B, rows + 1, n)),
+        np.zeros((B, rows + 1)),
+        np.zeros((B, rows + 1)),
+        np.zeros((B, rows, n), bool),
+        np.zeros((B, rows, n), bool),
+        np.ones((B, rows)),
+    )
+    return Setup(constants, limits, trials, history)
+
+
+# ----------------------------------------------------------------- the compiled loop
+def _compiled_loop_py(
+    step: Callable[..., float],
+    params: FloatArray,
+    c: Constants,
+    lim: Limits,
+    tr: Trials,
+    hist: History,
+    step_ws: FloatArray,
+    model_ws: FloatArray,
+) -> None:
+    """Run every trial of ``tr`` whose outcome is still ``RUNNING`` to its end with the compiled ``step``."""
+    B, n = tr.q.shape
+    sc = Scratch(np.empty((6, n)), np.empty(6), np.empty(n), np.empty(n, np.bool_), model_ws)
+    qd = np.empty(n)
+    held = np.empty(n, np.bool_)
+    v = sc.twist[0:3]
+    w = sc.twist[3:6]
+    for b in range(B):
+        if tr.outcome[b] != rules.RUNNING:
+            continue
+        state = tr.step_state[b]
+        code = evaluate_trial(c, lim, tr, hist, sc, b)
+        while code == rules.RUNNING:
+            scale = step(tr.q[b], sc.J, v, w, lim.lower, lim.upper, lim.qd_max, c.dt, params, state, step_ws, qd, held)
+            if state[STATUS] < 0.0:  # the step failed: no update
+                code = rules.STEP_FAILED
+                break
+            code = advance_trial(c, lim, tr, hist, sc, b, qd, held, True, scale)
+        tr.outcome[b] = code
+
+
+_COMPILED: dict[str, Any] = {}
+
+
+def _compiled_loop(setup: Setup) -> Callable[..., None]:
+    """The compiled loop, compiled (or loaded from the cache) on first use.
+
+    Its signature is explicit, with the step as a ``FunctionType`` argument, so
+    one machine-code loop serves every strategy and is cached across processes.
+    """
+    if not HAVE_NUMBA:
+        return _compiled_loop_py
+    loop = _COMPILED.get("loop")
+    if loop is None:
+        import numba
+        from numba import types
+
+        s = setup
+        signature = types.void(
+            types.FunctionType(step_signature()),
+            types.float64[::1],
+            numba.typeof(s.constants),
+            numba.typeof(s.limits),
+            numba.typeof(s.trials),
+            numba.typeof(s.history),
+            types.float64[::1],
+            types.float64[::1],
+        )
+        loop = _COMPILED["loop"] = njit(_compiled_loop_py, signature=signature)
+    return cast(Callable[..., None], loop)
+
+
+def run_compiled(setup: Setup, step: CompiledStep) -> list[str]:
+    """Run every trial with the compiled ``step``; returns each trial's status text."""
+    n = setup.trials.q.shape[1]
+    kernel = step.kernel
+    loop = _compiled_loop(setup)
+    loop(
+        kernel.function,
+        step.parameter_array(),
+        setup.constants,
+        setup.limits,
+        setup.trials,
+        setup.history,
+        np.empty(kernel.workspace_entries(n)),
+        workspace(n),
+    )
+    return [kernel.status_text(state) for state in setup.trials.step_state]
+
+
+# ----------------------------------------------------------------- the Python loop
+def _step_arrays(step: object, n: int) -> tuple[FloatArray, BoolArray] | str:
+    """``(qd, held)`` of a strategy's step as :func:`~ckik_qp.ik.rules.advance_trial` takes them, or why
+    it is malformed. ``held`` is a zero-length array when the step holds nothing; velocities of another
+    real dtype are converted to float (exactly; the update would convert them entry by entry)."""
+    if type(step) is Step:
+        qd, held = step.qd, step.held
+        if type(qd) is np.ndarray and qd.dtype is _F64 and qd.shape == (n,):
+            if held is None:
+                return qd, _NO_HELD
+            if type(held) is np.ndarray and held.dtype == np.bool_ and held.shape == (n,):
+                return qd, held
+    bad = malformed_step(step, n)
+    if bad is not None:
+        return bad
+    step = cast(Step, step)  # malformed_step checked it
+    return (
+        np.ascontiguousarray(step.qd, dtype=float),
+        _NO_HELD if step.held is None else np.ascontiguousarray(step.held, dtype=bool),
+    )
+
+
+def _python_trial(robot: Robot, strategy: Strategy, setup: Setup, b: int, model_ws: FloatArray) -> str:
+    """Run trial ``b`` with ``strategy.compute``; returns its status text.
+
+    Every iteration gets arrays of its own (a strategy may keep references to its
+    problem's). A :class:`~ckik_qp.exceptions.QPError` ends the trial with
+    ``STEP_FAILED`` and the backend's status; a ``LinAlgError`` or
+    ``FloatingPointError``, or a malformed :class:`Step`, with ``NON_FINITE``.
+    Any other exception is a bug in the strategy and propagates.
+    """
+    c, lim, tr, hist = setup.constants, setup.limits, setup.trials, setup.history
+    n = robot.n
+    q_new, clipped = np.empty(n), np.empty(n, np.bool_)
+    sc = Scratch(np.empty((6, n)), np.empty(6), q_new, clipped, model_ws)
+    strategy.reset(robot)
+    status = "ok"
+    code = evaluate_trial(c, lim, tr, hist, sc, b)
+    while code == rules.RUNNING:
+        problem = StepProblem(
+            tr.q[b].copy(), sc.J, sc.twist[:3], sc.twist[3:], lim.lower, lim.upper, lim.qd_max, c.dt, robot.prismatic
+        )
+        try:
+            step = strategy.compute(problem)
+        except QPError as e:
+            code, status = rules.STEP_FAILED, e.record_status
+            break
+        except (np.linalg.LinAlgError, FloatingPointError) as e:
+            code, status = rules.NON_FINITE, f"{type(e).__name__}: {e}"
+            break
+        arrays = _step_arrays(step, n)
+        if isinstance(arrays, str):
+            code, status = rules.NON_FINITE, arrays
+            break
+        status = step.status
+        qd, held = arrays
+        sc = Scratch(np.empty((6, n)), np.empty(6), q_new, clipped, model_ws)
+        code = advance_trial(c, lim, tr, hist, sc, b, qd, held, held.shape[0] > 0, float(step.scale))
+    tr.outcome[b] = code
+    return status
+
+
+def run_python(robot: Robot, make_strategy: Callable[[], Strategy], setup: Setup) -> list[str]:
+    """Run every trial with a fresh ``make_strategy()`` through ``compute``; returns the status texts."""
+    model_ws = workspace(robot.n)
+    return [_python_trial(robot, make_strategy(), setup, b, model_ws) for b in range(setup.trials.q.shape[0])]
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What :func:`run_trials` returns besides the filled structures."""
+
+    setup: Setup
+    status: list[str]
+    wall_time_s: float
+    compiled: bool
+
+
+def run_trials(
+    robot: Robot,
+    make_strategy: Callable[[], Strategy],
+    starts: FloatArray,
+    target_positions: FloatArray,
+    target_rotations: FloatArray,
+    cfg: LoopSettings,
+    *,
+    follow: bool = False,
+    record: bool = False,
+    compiled: bool = True,
+    first: Strategy | None = None,
+) -> Outcome:
+    """Run the trials ``(starts[b], targets[b])`` to their ends.
+
+    Args:
+        robot: The manipulator.
+        make_strategy: Returns a fresh strategy (one per trial on the Python path).
+        starts: ``(B, n)`` validated start configurations.
+        target_positions: ``(B, K, 3)`` targets, mm (``K = 1`` unless ``follow``).
+        target_rotations: ``(B, K, 3, 3)`` target rotations.
+        cfg: Loop settings.
+        follow: One update per target, never stopping at the thresholds.
+        record: Keep the per-iteration history.
+        compiled: Use the strategy's compiled step when it has one.
+        first: A strategy already made (its compiled step decides the driver; it
+            also runs the first trial on the Python path).
+    """
+    strategy = first if first is not None else make_strategy()
+    step = strategy.compiled_step() if compiled else None
+    entries = step.kernel.state_entries(robot.n) if step is not None else 1
+    setup = make_setup(
+        robot, cfg, starts, target_positions, target_rotations, entries, follow=follow, record=record
+    )
+    made = [strategy]
+
+    def fresh() -> Strategy:
+        return made.pop() if made else make_strategy()
+
+    t0 = time.perf_counter()
+    status = run_compiled(setup, step) if step is not None else run_python(robot, fresh, setup)
+    wall = time.perf_counter() - t0
+    return Outcome(setup, status, wall, step is not None)

@@ -1,0 +1,1 @@
+"""The manipulator model: constant-curvature robots, kinematics (eqs. 14-19), rotations, targets, paths."""

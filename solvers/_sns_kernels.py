@@ -1,0 +1,679 @@
+"""Compiled SNS step: saturation in the null space with task scaling.
+
+The scalar-loop twin of ``solvers.sns.reference_step`` (the readable numpy
+reference; see that module and ``docs/strategies.md`` for the algorithm of
+F. Flacco, A. De Luca, O. Khatib, IEEE T-RO 31(3), 2015). Same formulas, same
+order of decisions: the safe box, the saturation order (the most critical joint
+first), the task scaling factor, the ``per_task`` / ``inherited`` saturation
+option, the damping of eq. (11) and the rank / reachability / violation
+tolerances, which are defined here and re-exported by ``solvers.sns``.
+
+What differs is only how the small dense pieces are computed:
+
+* the SVD of a task Jacobian on the remaining motions, ``J_k Z_bar`` (``3 x r``),
+  and of ``Z[sat]`` is a one-sided (Hestenes) Jacobi SVD in scalar loops
+  (:func:`small_svd`) instead of LAPACK: it orthogonalises the ``min(3, r)``
+  shorter vectors by plane rotations, which gives the same ``min(3, r)``
+  singular values and singular vectors as LAPACK to rounding;
+* the orthonormal bases of a complement (the null space ``P_1 = Z Z^T`` of the
+  position task, ``Z_bar`` after removing the directions that move a saturated
+  joint) come from Householder reflections (:func:`complement_inplace`) instead
+  of the trailing rows of LAPACK's full ``V^T``. The basis differs by a rotation
+  inside the same subspace, which changes no result: every quantity SNS uses is
+  a projector or a product ``Z_bar (J_k Z_bar)^#`` that does not depend on the
+  basis chosen.
+
+Both compute the same numbers up to rounding (a few ulps times the condition of
+``J_k Z_bar``), except where one of SNS's exact tests (inside the box, a feasible
+scale) is decided by rounding noise, e.g. a joint on a zero-width side of its box
+moved by ~1e-17; there each implementation follows its own rounding
+(``docs/strategies.md``, "Compiled kernels"; ``tests/test_sns.py`` checks both
+cases). With numba a step costs 5-10 microseconds; without it
+(``CKIK_NO_NUMBA=1``) it runs as plain Python, with the same numbers.
+
+Every kernel takes its scratch from a float workspace ``ws`` (no allocation):
+:func:`sns_velocity` needs :func:`sns_workspace_size` entries, which
+:func:`ckik_qp.kernels.workspace` provides.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+import numpy as np
+
+from ckik_qp.compiled.jit import jit
+from ckik_qp.validation import FloatArray
+
+#: Singular values of a task Jacobian (projected or not) at or below this fraction
+#: of ``|J_k|_F`` count as zero: for the rank test, the pseudoinverses with damping
+#: 0 and the null-space bases (the cut-off of the project's Moore-Penrose branch).
+RANK_RTOL = 1e-6
+#: A saturated joint whose row of the current null-space basis has a norm at or
+#: below this (dimensionless, the basis is orthonormal) cannot be moved by the task
+#: without disturbing higher tasks; the pass then stops as in the rank test.
+REACH_TOL = 1e-9
+#: A joint counts as violating the box only beyond ``VIOLATION_RTOL * qd_max``
+#: (rounding of the solve); smaller excesses are removed by the final clip.
+VIOLATION_RTOL = 1e-12
+#: Passes of :func:`safe_bounds` before a bound that still rounds outside is set to 0.
+SAFE_BOUND_PASSES = 60
+#: One-sided Jacobi: two vectors count as orthogonal when
+#: ``|x . y| <= JACOBI_TOL |x| |y|`` (about 5 ulps).
+JACOBI_TOL = 1e-15
+#: One-sided Jacobi: a rotation of a row whose squared norm is at or below this fraction
+#: of the other's (a norm below 1e-16 of it: rounding) does not by itself call for another
+#: sweep; a row parallel to another to rounding only shrinks by ~eps per rotation.
+JACOBI_NEGLIGIBLE = 1e-32
+#: One-sided Jacobi: at most this many sweeps (it converges quadratically, in
+#: about 5 sweeps for 3 vectors).
+JACOBI_SWEEPS = 60
+
+
+@jit
+def sns_workspace_size(n: int) -> int:
+    """Float workspace entries :func:`sns_velocity` needs for ``n`` variables."""
+    return 8 * n * n + 18 * n + 6
+
+
+@jit
+def spacing(x: float) -> float:
+    """``np.spacing(x)``: the distance from ``x`` to the next float away from 0."""
+    if x >= 0.0:
+        return float(np.nextafter(x, np.inf) - x)
+    return float(np.nextafter(x, -np.inf) - x)
+
+
+@jit
+def safe_bounds(
+    q: FloatArray, lower: FloatArray, upper: FloatArray, qd_max: FloatArray, dt: float, lo: FloatArray, hi: FloatArray
+) -> None:
+    """The velocity box of ``StepProblem.step_bounds`` pulled inward against rounding.
+
+    .. math:: \\max(-\\dot q_{max}, (q_{min} - q)/\\Delta t) \\le \\dot q
+              \\le \\min(\\dot q_{max}, (q_{max} - q)/\\Delta t)
+
+    then every bound with ``q + dt * bound`` outside the limits is moved inward
+    by twice its excess plus one spacing (never past 0), as ``safe_step_bounds``
+    of ``solvers.sns`` does joint by joint. ``q`` must be within its limits.
+    Writes ``lo`` and ``hi`` (mm/s, rad/s).
+    """
+    for i in range(q.shape[0]):
+        low = max(-qd_max[i], (lower[i] - q[i]) / dt)
+        high = min(qd_max[i], (upper[i] - q[i]) / dt)
+        ok_hi = False
+        for _ in range(SAFE_BOUND_PASSES):
+            if not q[i] + dt * high > upper[i]:
+                ok_hi = True
+                break
+            excess = q[i] + dt * high - upper[i]
+            high = max(high - 2.0 * excess / dt - spacing(high), 0.0)
+        if not ok_hi and q[i] + dt * high > upper[i]:
+            high = 0.0
+        ok_lo = False
+        for _ in range(SAFE_BOUND_PASSES):
+            if not q[i] + dt * low < lower[i]:
+                ok_lo = True
+                break
+            excess = lower[i] - (q[i] + dt * low)
+            low = min(low + 2.0 * excess / dt + spacing(-low), 0.0)
+        if not ok_lo and q[i] + dt * low < lower[i]:
+            low = 0.0
+        lo[i] = low
+        hi[i] = high
+
+
+@jit
+def rotate_rows(X: FloatArray, k: int, L: int, V: FloatArray) -> None:
+    """One-sided Jacobi: make rows ``0..k-1`` of ``X[:, :L]`` mutually orthogonal.
+
+    Plane rotations of pairs of rows (Hestenes), sweeping until no pair is
+    rotated. ``V[:k, :k]`` receives the accumulated orthogonal matrix, so that
+    ``X_out = V^T X_in``.
+    """
+    for i in range(k):
+        for j in range(k):
+            V[i, j] = 0.0
+        V[i, i] = 1.0
+    for _ in range(JACOBI_SWEEPS):
+        rotated = False
+        for p in range(k - 1):
+            for r in range(p + 1, k):
+                alpha = 0.0
+                beta = 0.0
+                gamma = 0.0
+                for col in range(L):
+                    xp = X[p, col]
+                    xr = X[r, col]
+                    alpha += xp * xp
+                    beta += xr * xr
+                    gamma += xp * xr
+                if abs(gamma) <= JACOBI_TOL * math.sqrt(alpha) * math.sqrt(beta):
+                    continue  # orthogonal to working precision
+                if min(alpha, beta) > JACOBI_NEGLIGIBLE * max(alpha, beta):
+                    rotated = True  # (a rotation of a negligible row alone asks for no further sweep)
+                # tan of the rotation angle: the smaller root of t^2 + 2 zeta t - 1 = 0.
+                diff = beta - alpha
+                if abs(diff) > 1e150 * abs(gamma):  # zeta^2 would overflow: t = 1/(2 zeta) to rounding
+                    t = gamma / diff
+                else:
+                    zeta = diff / (2.0 * gamma)
+                    t = 1.0 / (abs(zeta) + math.sqrt(1.0 + zeta * zeta))
+                    if zeta < 0.0:
+                        t = -t
+                c = 1.0 / math.sqrt(1.0 + t * t)
+                s = c * t
+                for col in range(L):
+                    xp = X[p, col]
+                    xr = X[r, col]
+                    X[p, col] = c * xp - s * xr
+                    X[r, col] = s * xp + c * xr
+                for col in range(k):
+                    vp = V[col, p]
+                    vr = V[col, r]
+                    V[col, p] = c * vp - s * vr
+                    V[col, r] = s * vp + c * vr
+        if not rotated:
+            break
+
+
+@jit
+def small_svd(
+    A: FloatArray,
+    m: int,
+    r: int,
+    sig: FloatArray,
+    U: FloatArray,
+    Vr: FloatArray,
+    X: FloatArray,
+    V: FloatArray,
+) -> int:
+    """Thin SVD of ``A[:m, :r]`` by one-sided Jacobi; returns ``p = min(m, r)``.
+
+    .. math:: A = \\sum_{k<p} U_{:,k}\\, \\sigma_k\\, V_{r,k,:}
+
+    Writes the singular values ``sig[:p]`` (unordered, >= 0), the left singular
+    vectors as the columns ``U[:m, :p]`` and the right singular vectors as the
+    rows ``Vr[:p, :r]``; a zero singular value gets zero vectors on the side that
+    is normalised. The ``p`` shorter vectors are orthogonalised (the rows of
+    ``A`` when ``r >= m``, its columns otherwise), so exactly ``min(m, r)``
+    singular values come out, as from LAPACK. ``X`` and ``V`` are scratch of at
+    least ``p x max(m, r)`` and ``p x p``.
+    """
+    if r >= m:
+        for i in range(m):
+            for col in range(r):
+                X[i, col] = A[i, col]
+        rotate_rows(X, m, r, V)
+        for k in range(m):
+            s2 = 0.0
+            for col in range(r):
+                s2 += X[k, col] * X[k, col]
+            s = math.sqrt(s2)
+            sig[k] = s
+            for col in range(r):
+                Vr[k, col] = X[k, col] / s if s > 0.0 else 0.0
+            for i in range(m):
+                U[i, k] = V[i, k]
+        return m
+    for col in range(r):
+        for i in range(m):
+            X[col, i] = A[i, col]
+    rotate_rows(X, r, m, V)
+    for k in range(r):
+        s2 = 0.0
+        for i in range(m):
+            s2 += X[k, i] * X[k, i]
+        s = math.sqrt(s2)
+        sig[k] = s
+        for i in range(m):
+            U[i, k] = X[k, i] / s if s > 0.0 else 0.0
+        for col in range(r):
+            Vr[k, col] = V[col, k]
+    return r
+
+
+@jit
+def complement_inplace(
+    M: FloatArray, rows: int, L: int, vecs: FloatArray, cnt: int, W: FloatArray, u: FloatArray
+) -> int:
+    """Replace ``M[:rows, :L]`` by ``M Y``, ``Y`` an orthonormal basis of the complement of ``vecs``.
+
+    ``vecs[:cnt, :L]`` holds ``cnt`` linearly independent rows (e.g. orthonormal
+    singular vectors, or one row ``c``). With the Householder QR
+    ``vecs^T = Q R``, ``Y = Q[:, cnt:]`` spans the vectors orthogonal to every
+    row of ``vecs``; ``M Q`` is formed by applying the reflections from the right
+    and its first ``cnt`` columns are dropped. Returns ``L - cnt``, the new
+    column count. ``W`` (``L x cnt``) and ``u`` (``L``) are scratch.
+    """
+    for col in range(L):
+        for k in range(cnt):
+            W[col, k] = vecs[k, col]
+    for k in range(cnt):
+        nx2 = 0.0
+        for col in range(k, L):
+            nx2 += W[col, k] * W[col, k]
+        nx = math.sqrt(nx2)
+        if nx == 0.0:
+            continue
+        alpha = -nx if W[k, k] >= 0.0 else nx
+        for col in range(k, L):
+            u[col] = W[col, k]
+        u[k] -= alpha
+        beta = 0.0
+        for col in range(k, L):
+            beta += u[col] * u[col]
+        if beta == 0.0:
+            continue
+        for j in range(k, cnt):
+            d = 0.0
+            for col in range(k, L):
+                d += u[col] * W[col, j]
+            f = 2.0 * d / beta
+            for col in range(k, L):
+                W[col, j] -= f * u[col]
+        for i in range(rows):
+            d = 0.0
+            for col in range(k, L):
+                d += M[i, col] * u[col]
+            f = 2.0 * d / beta
+            for col in range(k, L):
+                M[i, col] -= f * u[col]
+    for i in range(rows):
+        for col in range(L - cnt):
+            M[i, col] = M[i, col + cnt]
+    return L - cnt
+
+
+@jit
+def _select_free(Zbar: FloatArray, sat: FloatArray) -> int:
+    """``Zbar = I[:, ~sat]`` (the first task's basis); returns its column count."""
+    n = sat.shape[0]
+    r = 0
+    for i in range(n):
+        for c in range(n):
+            Zbar[i, c] = 0.0
+    for i in range(n):
+        if sat[i] == 0.0:
+            Zbar[i, r] = 1.0
+            r += 1
+    return r
+
+
+@jit
+def _task_solve(
+    Zbar: FloatArray,
+    r: int,
+    p: int,
+    U: FloatArray,
+    Vr: FloatArray,
+    gain: FloatArray,
+    rhs: FloatArray,
+    y: FloatArray,
+    out: FloatArray,
+) -> None:
+    """``out = Zbar (J_k Zbar)^# rhs = Zbar V diag(gain) U^T rhs`` (``y`` is scratch, ``r``)."""
+    n = Zbar.shape[0]
+    for c in range(r):
+        y[c] = 0.0
+    for k in range(p):
+        coef = 0.0
+        for i in range(3):
+            coef += U[i, k] * rhs[i]
+        coef *= gain[k]
+        for c in range(r):
+            y[c] += Vr[k, c] * coef
+    for i in range(n):
+        s = 0.0
+        for c in range(r):
+            s += Zbar[i, c] * y[c]
+        out[i] = s
+
+
+@jit
+def sns_pass(
+    J: FloatArray,
+    r0: int,
+    x: FloatArray,
+    qd_prev: FloatArray,
+    use_Z: bool,
+    Z: FloatArray,
+    rz: int,
+    fixed: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    tol: FloatArray,
+    damping: float,
+    qd_out: FloatArray,
+    sat_out: FloatArray,
+    Znull: FloatArray,
+    ws: FloatArray,
+) -> tuple[float, int]:
+    """One task's SNS iteration (``_sns_pass`` of ``solvers.sns``).
+
+    Args:
+        J: ``(6, n)`` Jacobian; the task is rows ``r0:r0+3``.
+        r0: First row of the task.
+        x: ``(3,)`` task reference.
+        qd_prev: Velocity of the higher tasks (inside the box).
+        use_Z: ``False`` for the first task (``Z = I``), ``True`` for a lower
+            task in the null space of the higher one.
+        Z: ``(n, n)``; its first ``rz`` columns are the orthonormal basis of the
+            higher task's null space (read only when ``use_Z``).
+        rz: Column count of ``Z``.
+        fixed: Joints kept at ``qd_prev`` from the start (1.0/0.0 flags).
+        lo, hi: The safe box.
+        tol: Per-joint violation tolerance.
+        damping: ``lambda`` of eq. (11).
+        qd_out: Receives the task's velocity.
+        sat_out: Receives the joints the task saturated (1.0/0.0 flags).
+        Znull: ``(n, n)``; receives (first task only) the orthonormal basis of
+            the null space of ``J_k`` in its first columns.
+        ws: Workspace.
+
+    Returns:
+        ``(scale, rnull)``: the task scaling factor (0: task not executed) and
+        the column count of ``Znull`` (0 when ``use_Z``).
+    """
+    n = J.shape[1]
+    m = 3
+    o = 0
+    sat = ws[o : o + n]
+    o += n
+    qN = ws[o : o + n]
+    o += n
+    qt = ws[o : o + n]
+    o += n
+    a = ws[o : o + n]
+    o += n
+    b = ws[o : o + n]
+    o += n
+    qd = ws[o : o + n]
+    o += n
+    best_a = ws[o : o + n]
+    o += n
+    best_b = ws[o : o + n]
+    o += n
+    best_sat = ws[o : o + n]
+    o += n
+    smax = ws[o : o + n]
+    o += n
+    y = ws[o : o + n]
+    o += n
+    u = ws[o : o + n]
+    o += n
+    sig = ws[o : o + n]
+    o += n
+    rhs = ws[o : o + 3]
+    o += 3
+    gain = ws[o : o + 3]
+    o += 3
+    Zbar = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+    A = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+    X = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+    V = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+    U = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+    Vr = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+    W = ws[o : o + n * n].reshape(n, n)
+    o += n * n
+
+    nrm2 = 0.0
+    for i in range(m):
+        for c in range(n):
+            nrm2 += J[r0 + i, c] * J[r0 + i, c]
+    cut = RANK_RTOL * math.sqrt(nrm2)
+    any_sat = False
+    for i in range(n):
+        sat[i] = fixed[i]
+        qN[i] = qd_prev[i] if fixed[i] != 0.0 else 0.0
+        qt[i] = qd_prev[i]
+        if fixed[i] != 0.0:
+            any_sat = True
+    # Zbar: orthonormal basis of range(P_bar).
+    if not use_Z:
+        r = _select_free(Zbar, sat)
+    elif any_sat:
+        s_cnt = 0
+        for i in range(n):
+            if sat[i] != 0.0:
+                for c in range(rz):
+                    A[s_cnt, c] = Z[i, c]
+                s_cnt += 1
+        p = small_svd(A, s_cnt, rz, sig, U, Vr, X, V)
+        cnt = 0
+        for k in range(p):
+            if sig[k] > REACH_TOL:
+                for c in range(rz):
+                    Vr[cnt, c] = Vr[k, c]
+                cnt += 1
+        for i in range(n):
+            for c in range(rz):
+                Zbar[i, c] = Z[i, c]
+        r = complement_inplace(Zbar, n, rz, Vr, cnt, W, u)
+    else:
+        for i in range(n):
+            for c in range(rz):
+                Zbar[i, c] = Z[i, c]
+        r = rz
+    have_best = False
+    best_s = 0.0
+    rnull = 0
+    for attempt in range(n + 1):
+        for i in range(m):
+            for c in range(r):
+                s = 0.0
+                for k in range(n):
+                    s += J[r0 + i, k] * Zbar[k, c]
+                A[i, c] = s
+        p = small_svd(A, m, r, sig, U, Vr, X, V)
+        rank = 0
+        for k in range(p):
+            if sig[k] > cut:
+                rank += 1
+        if attempt == 0 and not use_Z:
+            # P_1: the null space of J_k (Zbar = I here, r = n).
+            cnt = 0
+            for k in range(p):
+                if sig[k] > cut:
+                    for c in range(n):
+                        X[cnt, c] = Vr[k, c]
+                    cnt += 1
+            for i in range(n):
+                for c in range(n):
+                    Znull[i, c] = 0.0
+                Znull[i, i] = 1.0
+            rnull = complement_inplace(Znull, n, n, X, cnt, W, u)
+        if attempt > 0 and rank < m:
+            break  # the remaining joints cannot realise the task: keep the best scaled solution
+        for k in range(p):
+            sk = sig[k]
+            keep = sk > cut if damping == 0.0 else sk > 0.0
+            gain[k] = sk / (sk * sk + damping) if keep else 0.0
+        _task_solve(Zbar, r, p, U, Vr, gain, x, y, a)
+        for i in range(m):
+            s = 0.0
+            for k in range(n):
+                s += J[r0 + i, k] * qt[k]
+            rhs[i] = -s
+        _task_solve(Zbar, r, p, U, Vr, gain, rhs, y, b)
+        violating = False
+        for i in range(n):
+            b[i] = qt[i] + b[i]
+            if sat[i] != 0.0:
+                a[i] = 0.0
+                b[i] = qN[i]
+            qd[i] = a[i] + b[i]
+            if sat[i] == 0.0 and (qd[i] > hi[i] + tol[i] or qd[i] < lo[i] - tol[i]):
+                violating = True
+        if not violating:
+            for i in range(n):
+                qd_out[i] = qd[i]
+                sat_out[i] = sat[i]
+            return 1.0, rnull
+        # Task scaling factor of this state (scale_interval / task_scaling_factor).
+        lo_s = -np.inf
+        hi_s = np.inf
+        for i in range(n):
+            if sat[i] != 0.0:
+                smax[i] = np.inf
+                continue
+            ai = a[i]
+            bi = b[i]
+            if ai != 0.0:
+                s_lo = (lo[i] - bi) / ai
+                s_hi = (hi[i] - bi) / ai
+                if ai > 0.0:
+                    smin_i = s_lo
+                    smax_i = s_hi
+                else:
+                    smin_i = s_hi
+                    smax_i = s_lo
+            elif bi >= lo[i] and bi <= hi[i]:
+                smin_i = -np.inf
+                smax_i = np.inf
+            else:
+                smin_i = np.inf
+                smax_i = -np.inf
+            smax[i] = smax_i
+            if smin_i > lo_s:
+                lo_s = smin_i
+            if smax_i < hi_s:
+                hi_s = smax_i
+        if not (lo_s > hi_s or hi_s < 0.0 or lo_s > 1.0):
+            s_star = min(hi_s, 1.0)
+            if not have_best or s_star > best_s:
+                have_best = True
+                best_s = s_star
+                for i in range(n):
+                    best_a[i] = a[i]
+                    best_b[i] = b[i]
+                    best_sat[i] = sat[i]
+        # The most critical joint: the first violating one with the smallest S_max.
+        j = -1
+        j_smax = 0.0
+        for i in range(n):
+            violates = sat[i] == 0.0 and (qd[i] > hi[i] + tol[i] or qd[i] < lo[i] - tol[i])
+            if violates and (j < 0 or smax[i] < j_smax):
+                j = i
+                j_smax = smax[i]
+        target = hi[j] if qd[j] > hi[j] + tol[j] else lo[j]
+        if not use_Z:
+            sat[j] = 1.0
+            qN[j] = target
+            r = _select_free(Zbar, sat)
+            for i in range(n):
+                qt[i] = qN[i] if sat[i] != 0.0 else qd_prev[i]
+        else:
+            norm2 = 0.0
+            for c in range(r):
+                norm2 += Zbar[j, c] * Zbar[j, c]
+            if norm2 <= REACH_TOL * REACH_TOL:
+                break  # the task cannot move joint j without disturbing higher tasks
+            sat[j] = 1.0
+            qN[j] = target
+            # Minimum-norm move in range(Zbar) that brings joint j to its bound.
+            coef = (target - qt[j]) / norm2
+            for i in range(n):
+                zc = 0.0
+                for c in range(r):
+                    zc += Zbar[i, c] * Zbar[j, c]
+                qt[i] = qt[i] + zc * coef
+            for c in range(r):
+                X[0, c] = Zbar[j, c]
+            r = complement_inplace(Zbar, n, r, X, 1, W, u)
+    if not have_best:
+        for i in range(n):
+            qd_out[i] = qd_prev[i]
+            sat_out[i] = fixed[i]
+        return 0.0, rnull
+    for i in range(n):
+        qd_out[i] = best_s * best_a[i] + best_b[i]
+        sat_out[i] = best_sat[i]
+    return best_s, rnull
+
+
+@jit
+def sns_velocity(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    damping: float,
+    inherited: bool,
+    out: FloatArray,
+    held: Any,
+    report: FloatArray,
+    ws: FloatArray,
+) -> float:
+    """SNS's joint velocity, position task over orientation task (``solvers.sns``).
+
+    Writes the velocity (inside the safe box) into ``out`` and the held mask
+    (joints SNS saturated whose final velocity is on a bound) into ``held``;
+    returns the position task's scaling factor.
+
+    Args:
+        q, J, v, w, lower, upper, qd_max, dt: The step problem (mm, rad, s).
+        damping: ``lambda`` of eq. (11).
+        inherited: ``saturation: inherited`` (the orientation pass keeps the
+            joints the position pass saturated); ``False``: ``per_task``.
+        out: ``(n,)`` receives the joint velocity.
+        held: ``(n,)`` boolean, receives the held mask.
+        report: ``(3 + 2 n,)`` receives ``[s_position, s_orientation, clipped,
+            saturated by the position pass (n flags), by the orientation pass
+            (n flags)]``.
+        ws: Workspace of at least :func:`sns_workspace_size` entries.
+
+    Returns:
+        The position scale; ``nan`` (with ``out`` all ``nan`` and ``report[0]``
+        the index) if a variable of ``q`` is outside its limits or not finite.
+    """
+    n = q.shape[0]
+    if ws.shape[0] < sns_workspace_size(n):
+        raise ValueError("sns_velocity: workspace too small")
+    for i in range(n):
+        if not (math.isfinite(q[i]) and q[i] >= lower[i] and q[i] <= upper[i]):
+            for k in range(n):
+                out[k] = np.nan
+                held[k] = False
+            report[0] = i
+            return np.nan
+    lo = ws[0:n]
+    hi = ws[n : 2 * n]
+    tol = ws[2 * n : 3 * n]
+    qd1 = ws[3 * n : 4 * n]
+    zero = ws[4 * n : 5 * n]
+    Zn = ws[5 * n : 5 * n + n * n].reshape(n, n)
+    rest = ws[5 * n + n * n :]
+    safe_bounds(q, lower, upper, qd_max, dt, lo, hi)
+    for i in range(n):
+        tol[i] = VIOLATION_RTOL * (qd_max[i] if math.isfinite(qd_max[i]) else 1.0)
+        zero[i] = 0.0
+    sat1 = report[3 : 3 + n]
+    sat2 = report[3 + n : 3 + 2 * n]
+    s1, rnull = sns_pass(J, 0, v, zero, False, Zn, 0, zero, lo, hi, tol, damping, qd1, sat1, Zn, rest)
+    fixed = sat1 if inherited else zero
+    s2, _ = sns_pass(J, 3, w, qd1, True, Zn, rnull, fixed, lo, hi, tol, damping, out, sat2, Zn, rest)
+    clipped = 0.0
+    for i in range(n):
+        raw = out[i]
+        c = min(max(raw, lo[i]), hi[i])
+        d = abs(c - raw)
+        if d > clipped:
+            clipped = d
+        out[i] = c
+        held[i] = (sat1[i] != 0.0 or sat2[i] != 0.0) and (c == lo[i] or c == hi[i])
+    report[0] = s1
+    report[1] = s2
+    report[2] = clipped
+    return s1
