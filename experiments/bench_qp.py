@@ -23,9 +23,9 @@ from typing import Any
 import numpy as np
 
 from ckik_qp.ik.loop import solve
-from ckik_qp.qp import check_backend, installed_backends
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
+from ckik_qp.qp import check_backend, installed_backends
 
 from .config import CaseFile, load_case_file
 from .report import markdown_table

@@ -39,9 +39,9 @@ from pydantic import Field
 
 import solvers
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.model.robot import Robot
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.ik.strategy import Strategy
+from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
 

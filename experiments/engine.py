@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import math
 import time
+import warnings
 from collections.abc import Mapping
 from dataclasses import dataclass, replace
 from typing import Any
@@ -22,8 +23,8 @@ import numpy as np
 
 from ckik_qp.ik.batch import solve_batch
 from ckik_qp.ik.loop import IKResult, solve
-from ckik_qp.model.robot import Robot
 from ckik_qp.ik.settings import LoopSettings
+from ckik_qp.model.robot import Robot
 
 from .config import StrategySpec
 from .samplers import Pair
@@ -177,28 +178,58 @@ def run_chunk(job: Job) -> list[TrialRow]:
 
 
 def run_batch(job: Job) -> list[TrialRow]:
-    """Run every trial of ``job`` in lockstep with :func:`ckik_qp.ik.batch.solve_batch`.
+    """Run every trial of ``job`` in one call of :func:`ckik_qp.ik.batch.solve_batch`.
 
-    The default engine of ``ckik sweep``. Strategies with a compiled step (CRMRC,
-    DRM) run the whole chunk in one compiled kernel; others step their trials in a
-    Python lockstep loop, one strategy instance per trial. Outcomes equal
+    The default engine of ``ckik sweep``. Strategies with a compiled step run
+    the whole chunk in one compiled call; others run trial after trial through
+    the Python loop, one strategy instance per trial. Outcomes equal
     :func:`run_chunk`'s (a test compares them); each row's
     ``time_per_iteration_us`` is the chunk's time per trial-iteration and its
-    ``wall_time_s`` that times the row's iterations. If the batch as a whole
-    cannot run (for example one trial's start is invalid), the chunk falls back to
-    :func:`run_chunk`, which records the offending trial as an error row.
+    ``wall_time_s`` that times the row's iterations.
+
+    Nothing is rerun or hidden: a trial whose start is invalid, or whose
+    strategy raised, becomes an error row and the others run; if the strategy cannot be built, or the batch engine
+    itself raises, every trial of the chunk becomes an error row whose status
+    names the exception (``"batch engine: Type: message"``), and a
+    :class:`RuntimeWarning` says so.
     """
     if not job.trials:
         return []
-    try:
-        strategy = job.strategy.build(job.settings)
-        starts = np.array([t.pair.start for t in job.trials], dtype=float)
-        targets = [t.pair.target for t in job.trials]
-        batch = solve_batch(job.robot, lambda: job.strategy.build(job.settings), starts, targets, job.settings)
-    except Exception:
-        return run_chunk(job)
-    results = batch.results(strategy, starts, targets)
-    return [result_row(job, t, res) for t, res in zip(job.trials, results, strict=True)]
+    rows: dict[int, TrialRow] = {}
+    runnable: list[TrialInput] = []
+    for i, t in enumerate(job.trials):
+        try:
+            job.robot.check_configuration(t.pair.start, "start")
+        except Exception as e:
+            rows[i] = error_row(job, t, describe_exception(e))
+            continue
+        runnable.append(t)
+    if runnable:
+        t0 = time.perf_counter()
+        try:
+            strategy = job.strategy.build(job.settings)
+            starts = np.array([t.pair.start for t in runnable], dtype=float)
+            targets = [t.pair.target for t in runnable]
+            batch = solve_batch(job.robot, lambda: job.strategy.build(job.settings), starts, targets, job.settings)
+            results = batch.results(strategy, starts, targets)
+            done = [
+                result_row(job, t, res) if err is None else error_row(job, t, err)
+                for t, res, err in zip(runnable, results, batch.errors, strict=True)
+            ]
+        except Exception as e:
+            reason = f"batch engine: {describe_exception(e)}"
+            warnings.warn(
+                f"sweep {job.sweep!r}, grid point {job.grid_point}, strategy {job.strategy.label!r}: {reason}; "
+                f"{len(runnable)} trials stored as errors",
+                RuntimeWarning,
+                stacklevel=2,
+            )
+            wall = time.perf_counter() - t0
+            done = [error_row(job, t, reason, wall) for t in runnable]
+        index = {id(t): i for i, t in enumerate(job.trials)}
+        for t, row in zip(runnable, done, strict=True):
+            rows[index[id(t)]] = row
+    return [rows[i] for i in range(len(job.trials))]
 
 
 #: Engines selectable with ``ckik sweep --engine``.

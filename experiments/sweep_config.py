@@ -40,8 +40,8 @@ from pydantic import Field
 import solvers
 from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput, UnknownName
-from ckik_qp.model.robot import Robot
 from ckik_qp.ik.settings import LoopSettings
+from ckik_qp.model.robot import Robot
 
 from . import samplers
 from .config import StrategySpec, build_settings, strategy_specs

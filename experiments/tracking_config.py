@@ -29,13 +29,13 @@ from typing import Any, Literal
 import numpy as np
 from pydantic import Field
 
-from ckik_qp.model import paths
 from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
+from ckik_qp.ik.settings import LoopSettings
+from ckik_qp.model import paths
 from ckik_qp.model.kinematics import forward
 from ckik_qp.model.paths import Trajectory
 from ckik_qp.model.robot import Robot
-from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.validation import FloatArray
 
 from .config import StrategySpec, build_settings, strategy_specs

@@ -109,7 +109,6 @@ from ckik_qp.qp.backends.activeset import qp_status
 from ckik_qp.qp.problem import DEFAULT_BACKEND, QPBackend, QPProblem, QPStatus, check_backend, create_backend
 from ckik_qp.validation import BoolArray, FloatArray
 
-
 VELOCITY_MODES = ("hard", "scaled")
 
 #: Default level-1 weight ``rho`` on ``||qd / qd_max||^2``, (mm/s)^2. The condition number of level 1

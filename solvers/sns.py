@@ -58,7 +58,6 @@ from ckik_qp.ik.strategy import Step, StepProblem, Strategy
 from ckik_qp.validation import BoolArray, FloatArray
 from solvers._sns_kernels import RANK_RTOL, REACH_TOL, VIOLATION_RTOL, sns_velocity
 
-
 #: ``"per_task"``: every task starts with no saturated joint (T-RO paper, multi-task
 #: algorithm: ``W_k = I``); a lower task may move a joint a higher task saturated,
 #: inward or along its bound, but only in the higher tasks' null space.

@@ -25,14 +25,13 @@ import pytest
 
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, paper, solve
-from ckik_qp import activeset as aset
-from ckik_qp.qp import problem as qpmod
 from ckik_qp.ik.batch import solve_batch
-from ckik_qp.compiled import KERNEL_HQP, compiled_step, state_size, step_failed, step_status
-from solvers.hqp import hqp_state_size
-from ckik_qp.qp import QPProblem, QPStatus
+from ckik_qp.ik.compiled_step import STATUS
 from ckik_qp.ik.strategy import integrate
-from solvers.hqp import HQP
+from ckik_qp.qp import QPProblem, QPStatus
+from ckik_qp.qp import activeset as aset
+from ckik_qp.qp import problem as qpmod
+from solvers.hqp import HQP, hqp_state_size
 
 from .problems import ROBOTS, TABLE3, limit_problem, qp_problems, random_configurations, target_of
 
@@ -286,7 +285,7 @@ def test_fused_and_generic_agree_along_a_run_with_warm_starts():
     assert res.iterations == 150 and worst <= FUSED_TOL
 
 
-def test_fused_step_info_reset_and_batch_kernel():
+def test_fused_step_info_reset_and_compiled_step():
     h = HQP(backend="activeset")
     step = h.compute(PROBLEMS["one_bound"])
     assert set(step.info) == {
@@ -296,23 +295,24 @@ def test_fused_step_info_reset_and_batch_kernel():
     assert h._state is not None and h._state[hqp_state_size(6) - 6 :].any()  # level-2 working set kept
     h.reset(paper())
     assert h._state is None
-    assert h.batch_kernel() == (KERNEL_HQP, (h.regularization, h.damping, 1.0))
-    assert HQP(backend="activeset", velocity_limits="scaled").batch_kernel()[1][2] == 0.0
-    assert HQP(backend="daqp").batch_kernel() is None
+    assert h.compiled_step().params == (h.regularization, h.damping, 1.0)
+    assert HQP(backend="activeset", velocity_limits="scaled").compiled_step().params[2] == 0.0
+    assert HQP(backend="daqp").compiled_step() is None
 
 
 def test_compiled_step_reports_a_failure_through_its_state():
     p = PROBLEMS["interior"]
     n = p.n
-    state = np.zeros(state_size(KERNEL_HQP, n))
+    kernel = HQP(backend="activeset").compiled_step().kernel
+    state = np.zeros(kernel.state_entries(n))
     out, held = np.empty(n), np.empty(n, bool)
     params = np.array([1e-2, 1e-6, 1.0])
-    args = (p.q, p.jacobian, p.v, p.w, p.lower, p.upper, p.qd_max, p.dt, out, held, state)
-    compiled_step(KERNEL_HQP, params, *args, np.empty(1000))
-    assert not step_failed(KERNEL_HQP, state) and step_status(KERNEL_HQP, state) == "ok"
-    compiled_step(KERNEL_HQP, params, *args, np.empty(10))  # a workspace far too small
-    assert step_failed(KERNEL_HQP, state)
-    assert step_status(KERNEL_HQP, state) == "activeset: level 1: workspace too small"
+    args = (*p.kernel_inputs(), params, state)
+    kernel.function(*args, np.empty(kernel.workspace_entries(n)), out, held)
+    assert state[STATUS] == 0 and kernel.status_text(state) == "ok"
+    kernel.function(*args, np.empty(10), out, held)  # a workspace far too small
+    assert state[STATUS] < 0
+    assert kernel.status_text(state) == "activeset: level 1: workspace too small"
     assert np.isnan(out).all()
 
 
@@ -397,8 +397,8 @@ _NO_NUMBA_SCRIPT = textwrap.dedent(
     sys.path.insert(0, {root!r})
     import solvers
     from ckik_qp import LoopSettings, paper, solve
-    from ckik_qp import activeset as aset
-    from ckik_qp.kernels import HAVE_NUMBA
+    from ckik_qp.qp import activeset as aset
+    from ckik_qp.compiled import HAVE_NUMBA
     from tests.problems import TABLE3, qp_problems, target_of
 
     out = {{"numba": HAVE_NUMBA, "steps": {{}}}}
@@ -422,7 +422,7 @@ _NO_NUMBA_SCRIPT = textwrap.dedent(
         from ckik_qp.ik.batch import solve_batch
         hs.default_max_iterations = lambda n, m: 0
         make = lambda: solvers.create({{"name": "hqp", "backend": "activeset"}})
-        single = solve(robot, make(), start, target_of(robot, goal), LoopSettings(max_iterations=5))
+        single = solve(robot, make(), start, target_of(robot, goal), LoopSettings(max_iterations=5), compiled=False)
         batch = solve_batch(robot, make, np.array([start]), [target_of(robot, goal)], LoopSettings(max_iterations=5))
         try:
             make().compute(qp_problems()["interior"])

@@ -29,7 +29,7 @@ def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):
     python = solve_batch(robot, make, starts, targets, settings, compiled=False)
     assert not python.compiled
     for i in range(len(starts)):
-        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
+        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False, compiled=False)
         assert_batch_trial_equals_single(batch, i, single)
         assert_batch_trial_equals_single(python, i, single)
     if robot_name == "paper" and isinstance(spec, str):  # the sample holds both outcomes
@@ -84,7 +84,7 @@ def test_batch_equals_loop_with_theta_reflection(name):
     batch = solve_batch(robot, make, starts, targets, settings)
     python = solve_batch(robot, make, starts, targets, settings, compiled=False)
     for i in range(len(starts)):
-        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
+        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False, compiled=False)
         assert_batch_trial_equals_single(batch, i, single)
         assert_batch_trial_equals_single(python, i, single)
         assert batch.reflections[i] == single.reflections == python.reflections[i]

@@ -13,7 +13,6 @@ import pytest
 import solvers
 from ckik_qp import LoopSettings, solve
 from ckik_qp.ik.batch import solve_batch
-from ckik_qp.compiled import KERNEL_CRMRC, KERNEL_DRM, KERNEL_SNS, KERNEL_WLN, state_size
 
 from .problems import (
     ROBOTS,
@@ -31,16 +30,14 @@ SPECS = [
 ]
 
 
-def test_kernel_codes_and_state_sizes():
-    codes = {KERNEL_CRMRC, KERNEL_DRM, KERNEL_SNS, KERNEL_WLN}
-    assert len(codes) == 4
-    assert solvers.create("sns").batch_kernel() == (KERNEL_SNS, (1e-6, 0.0))
-    assert solvers.create({"name": "sns", "saturation": "inherited"}).batch_kernel() == (KERNEL_SNS, (1e-6, 1.0))
-    assert solvers.create({"name": "wln", "scaling": False}).batch_kernel() == (KERNEL_WLN, (1e-6, 0.0))
+def test_compiled_steps_parameters_and_state_sizes():
+    assert solvers.create("sns").compiled_step().params == (1e-6, 0.0)
+    assert solvers.create({"name": "sns", "saturation": "inherited"}).compiled_step().params == (1e-6, 1.0)
+    assert solvers.create({"name": "wln", "scaling": False}).compiled_step().params == (1e-6, 0.0)
+    wln, sns = solvers.create("wln").compiled_step().kernel, solvers.create("sns").compiled_step().kernel
     for n in (4, 6, 8):
-        assert state_size(KERNEL_WLN, n) == n + 1  # a "has history" flag and |dH/dq|
-        assert state_size(KERNEL_SNS, n) == 1  # stateless
-
+        assert wln.state_entries(n) == n + 2  # the status, a "has history" flag and |dH/dq|
+        assert sns.state_entries(n) == 1  # the status only
 
 @pytest.mark.parametrize("robot_name", ["paper", "three_segment"])
 @pytest.mark.parametrize("spec", SPECS, ids=["sns", "sns-inherited", "wln", "wln-unscaled"])
@@ -56,7 +53,7 @@ def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):
     python = solve_batch(robot, make, starts, targets, settings, compiled=False)
     assert not python.compiled
     for i in range(len(starts)):
-        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
+        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False, compiled=False)
         assert_batch_trial_equals_single(batch, i, single)
         assert_batch_trial_equals_single(python, i, single)
     assert 0 < batch.converged.sum() < len(starts)  # the sample holds both outcomes
@@ -72,7 +69,7 @@ def test_batch_equals_loop_with_theta_reflection(name):
     batch = solve_batch(robot, make, starts, targets, settings)
     assert batch.compiled
     for i in range(len(starts)):
-        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False)
+        single = solve(robot, make(), starts[i], targets[i], settings, record_trace=False, compiled=False)
         assert_batch_trial_equals_single(batch, i, single)
         assert batch.reflections[i] == single.reflections
     assert batch.reflections.sum() > 0
@@ -83,7 +80,7 @@ def test_batch_equals_loop_with_theta_reflection(name):
 _CHILD = r"""
 import json, sys
 import numpy as np
-import ckik_qp.kernels as k
+import ckik_qp.compiled as k
 assert not k.HAVE_NUMBA
 sys.path.insert(0, {root!r})
 import solvers

@@ -44,3 +44,24 @@ def test_batch_engine_rows_equal_loop_engine_rows(extra):
     for job in jobs:
         a, b = _rows(run_batch(job)), _rows(run_chunk(job))
         assert a == b
+
+
+def test_a_batch_engine_exception_is_reported_never_rerun(monkeypatch):
+    """An exception of the batch engine itself makes every trial of the chunk an error row naming it, with a
+    warning; nothing is rerun on the loop engine."""
+    import experiments.engine as engine
+
+    job = plan(parse_sweep(parse_yaml(CONFIG), "engines.yaml"), chunk_size=6)[0]
+
+    def broken(*args, **kwargs):
+        raise RuntimeError("engine bug")
+
+    def no_loop(job):
+        raise AssertionError("the chunk must not be rerun on the loop engine")
+
+    monkeypatch.setattr(engine, "solve_batch", broken)
+    monkeypatch.setattr(engine, "run_chunk", no_loop)
+    with pytest.warns(RuntimeWarning, match=r"batch engine: RuntimeError: engine bug; \d+ trials stored as errors"):
+        rows = engine.run_batch(job)
+    assert len(rows) == len(job.trials) > 0
+    assert all(r.failure == "error" and r.status == "batch engine: RuntimeError: engine bug" for r in rows)

@@ -33,11 +33,11 @@ import pytest
 
 import solvers
 from ckik_qp import Failure, InvalidInput, LoopSettings, paper, solve
-from ckik_qp.qp import problem as qpmod
+from ckik_qp.ik.strategy import integrate
 from ckik_qp.qp import QPBackend, QPStatus, RawResult
+from ckik_qp.qp import problem as qpmod
 from ckik_qp.qp.backends.daqp import DAQPBackend
 from ckik_qp.qp.backends.osqp import OSQPBackend
-from ckik_qp.ik.strategy import integrate
 from experiments.bench_qp import QPBenchRow, bench_hqp
 from experiments.cli import main
 from solvers.hqp import HQP, keep_inside

@@ -9,7 +9,7 @@ import pytest
 
 from ckik_qp import backbone, forward, forward_and_jacobian, frames
 from ckik_qp.model.arc import SERIES_BELOW, arc_functions
-from ckik_qp.kernels import arc_scalar
+from ckik_qp.model.kernels import arc_scalar
 from ckik_qp.model.kinematics import forward_and_jacobian_reference
 
 from .jacobian_check import assert_jacobian_matches
@@ -163,13 +163,13 @@ def test_arc_functions_match_high_precision(t):
 
 
 def test_kernels_without_numba_match_reference():
-    # The plain-Python path of ckik_qp.kernels (no numba) must give the same numbers.
+    # The plain-Python path of ckik_qp.model.kernels (no numba) must give the same numbers.
     import os
     import subprocess
     import sys
 
     code = (
-        "import numpy as np, ckik_qp.kernels as k; assert not k.HAVE_NUMBA\n"
+        "import numpy as np, ckik_qp.compiled as cc; assert not cc.HAVE_NUMBA\n"
         "from ckik_qp import paper, forward_and_jacobian\n"
         "from ckik_qp.model.kinematics import forward_and_jacobian_reference as ref\n"
         "r = paper(); q = np.array([50.0, 0.3, 1e-7, 0.2, 1.9, -2.0])\n"

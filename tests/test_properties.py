@@ -41,7 +41,7 @@ from hypothesis import strategies as st
 import solvers
 from ckik_qp import Robot, Segment, StepProblem, forward, forward_and_jacobian, integrate
 from ckik_qp.exceptions import CkikError
-from ckik_qp.kernels import log_so3_scalar
+from ckik_qp.model.kernels import log_so3_scalar
 from ckik_qp.model.rotations import exp_so3, log_so3
 from experiments.config import parse_case_file
 from experiments.runner import config_path

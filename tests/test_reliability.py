@@ -53,14 +53,14 @@ from ckik_qp import (
     UnknownName,
     forward,
     paper,
-    paths,
     solve,
 )
-from ckik_qp.ik import loop as loop_module
-from ckik_qp.qp import problem as qp_module
+from ckik_qp.ik import engine as ik_engine
 from ckik_qp.ik.batch import solve_batch
-from ckik_qp.qp import QPBackend, QPProblem, QPStatus, RawResult, create_backend
 from ckik_qp.ik.tracking import track
+from ckik_qp.model import paths
+from ckik_qp.qp import QPBackend, QPProblem, QPStatus, RawResult, create_backend
+from ckik_qp.qp import problem as qp_module
 from experiments import engine as engine_module
 from experiments.store import TIMING_COLUMNS, load_trials
 from experiments.sweep import run_sweep
@@ -398,7 +398,7 @@ BAD_PYTHON: list[tuple[str, Thunk, str]] = [
     (
         "strategy-unknown",
         lambda: solvers.create("drn"),
-        r"^strategy: got 'drn', expected one of 'crmrc', 'drm', 'hqp', 'sns', 'wln'.* \(registered strategies\)$",
+        r"^strategy: got 'drn', expected one of 'crmrc', 'drm', 'hqp', 'sns', 'wln'.* \(registered strategies, 'module:Class' or an entry point\)$",
     ),
     (
         "strategy-number",
@@ -726,7 +726,7 @@ BAD_PYTHON: list[tuple[str, Thunk, str]] = [
     (
         "track-trajectory-none",
         lambda: track(R, solvers.DRM(), Q0, None),
-        r"^trajectory: got None, expected a ckik_qp\.paths\.Trajectory",
+        r"^trajectory: got None, expected a ckik_qp\.model\.paths\.Trajectory",
     ),
     (
         "track-dt-mismatch",
@@ -888,49 +888,33 @@ def test_a_strategy_bug_propagates_from_solve_but_not_from_a_sweep():
         solve_batch(R, lambda: Faulty(mode="raise"), [Q0], [TARGET], SHORT)
 
 
-class _Poisoned:
-    """Wraps ``evaluate``: from call ``after`` on, the segment lengths handed to the real kernel are NaN."""
-
-    def __init__(self, real: Callable[..., Any], after: int) -> None:
-        self.real, self.after, self.calls = real, after, 0
-
-    def __call__(self, q, lengths, *rest):  # type: ignore[no-untyped-def]
-        self.calls += 1
-        if self.calls > self.after:
-            lengths = np.full_like(lengths, np.nan)
-        return self.real(q, lengths, *rest)
-
-
 class _PoisonedAdvance:
-    """Wraps the loop's compiled ``_advance`` (update, then evaluation): from update ``after`` on,
-    the segment lengths in the run's packed floats are NaN, so the evaluation after it is NaN."""
+    """Wraps the engine's ``advance_trial`` (update, then evaluation): from update ``after`` on, the
+    segment lengths the run reads are NaN, so the evaluation after that update is NaN."""
 
     def __init__(self, real: Callable[..., Any], after: int) -> None:
         self.real, self.after, self.calls = real, after, 0
 
-    def __call__(self, *args):  # type: ignore[no-untyped-def]
+    def __call__(self, c, lim, *rest):  # type: ignore[no-untyped-def]
         self.calls += 1
         if self.calls >= self.after:
-            qd, floats, ints = args[4], args[7], args[8]
-            o_len, o_off = loop_module._layout(ints, qd.shape[0])[:2]
-            floats[o_len:o_off] = np.nan
-        return self.real(*args)
+            lim.lengths[:] = np.nan
+        return self.real(c, lim, *rest)
 
 
-@pytest.mark.parametrize("name", ["crmrc", "drm", "hqp", "sns", "wln"])
+@pytest.mark.parametrize("name", solvers.available())
 def test_a_non_finite_jacobian_ends_the_run_as_non_finite(monkeypatch, name):
-    """The real kernel computes a NaN Jacobian and pose error at the 5th evaluation; the loops stop there."""
-    import ckik_qp.ik.batch as batch_module
-
-    real_advance = loop_module._advance
-    monkeypatch.setattr(loop_module, "_advance", _PoisonedAdvance(real_advance, 4))
-    res = solve(R, solvers.create(name), Q0, TARGET, SHORT)
+    """The real kernel computes a NaN Jacobian and pose error at the 5th evaluation; the Python loop stops there
+    (the compiled loop is checked the same way without numba, below)."""
+    real_advance = ik_engine.advance_trial
+    monkeypatch.setattr(ik_engine, "advance_trial", _PoisonedAdvance(real_advance, 4))
+    res = solve(R, solvers.create(name), Q0, TARGET, SHORT, compiled=False)
     assert res.failure is Failure.NON_FINITE and res.iterations == 4
-    monkeypatch.setattr(batch_module, "evaluate", _Poisoned(batch_module.evaluate, 4))
+    monkeypatch.setattr(ik_engine, "advance_trial", _PoisonedAdvance(real_advance, 4))
     b = solve_batch(R, lambda: solvers.create(name), [Q0], [TARGET], SHORT, compiled=False)
     assert b.failure[0] is Failure.NON_FINITE and b.iterations[0] == 4
-    monkeypatch.setattr(loop_module, "_advance", _PoisonedAdvance(real_advance, 4))
-    tr = track(R, solvers.create(name), Q0, _line(), SHORT)
+    monkeypatch.setattr(ik_engine, "advance_trial", _PoisonedAdvance(real_advance, 4))
+    tr = track(R, solvers.create(name), Q0, _line(), SHORT, compiled=False)
     assert tr.failure is Failure.NON_FINITE and tr.periods == 4
 
 
@@ -958,12 +942,12 @@ def test_overflowing_numbers_end_every_engine_as_non_finite(name, label, robot, 
 #: Python functions, so a fault can be injected into the very code the batch loop runs.
 _COMPILED_PATH_SCRIPT = r"""
 import json, numpy as np, solvers
-import ckik_qp.ik.batch as batch, ckik_qp.compiled as compiled, solvers.drm as drm_module, ckik_qp.ik.loop as loop
+import ckik_qp.ik.batch as batch, ckik_qp.ik.rules as rules, solvers.drm as drm_module
 from ckik_qp import LoopSettings, Target, paper, solve
-from ckik_qp.kernels import HAVE_NUMBA
+from ckik_qp.compiled import HAVE_NUMBA
 R = paper(); Q0 = np.array([50.0, 0.0, 0.5, 0.0, 0.5, 0.0])
 T = Target.from_configuration(R, [55.0, 0.1, 0.6, 0.1, 0.6, 0.1]); S = LoopSettings(max_iterations=20)
-real_drm, real_eval = compiled.drm_velocity, batch.evaluate
+real_drm, real_eval = drm_module.drm_velocity, rules.evaluate
 out = {"numba": HAVE_NUMBA}
 
 def poison_velocity(value, after):
@@ -984,23 +968,23 @@ def poison_evaluate(after):
     return evaluate
 
 for label, value in (("nan-velocity", np.nan), ("inf-velocity", np.inf)):
-    compiled.drm_velocity = drm_module.drm_velocity = poison_velocity(value, 3)
+    drm_module.drm_velocity = poison_velocity(value, 3)
     b = batch.solve_batch(R, solvers.DRM, [Q0], [T], S)
-    compiled.drm_velocity = drm_module.drm_velocity = poison_velocity(value, 3)
-    r = solve(R, solvers.DRM(), Q0, T, S)
+    drm_module.drm_velocity = poison_velocity(value, 3)
+    r = solve(R, solvers.DRM(), Q0, T, S, compiled=False)
     out[label] = [b.compiled, str(b.failure[0]), int(b.iterations[0]), str(r.failure), r.iterations]
-compiled.drm_velocity = drm_module.drm_velocity = real_drm
-batch.evaluate = poison_evaluate(4)
-loop.evaluate = poison_evaluate(4)
+drm_module.drm_velocity = real_drm
+rules.evaluate = poison_evaluate(4)
 b = batch.solve_batch(R, solvers.DRM, [Q0], [T], S)
-r = solve(R, solvers.DRM(), Q0, T, S)
+rules.evaluate = poison_evaluate(4)
+r = solve(R, solvers.DRM(), Q0, T, S, compiled=False)
 out["nan-jacobian"] = [b.compiled, str(b.failure[0]), int(b.iterations[0]), str(r.failure), r.iterations]
-batch.evaluate, loop.evaluate = real_eval, real_eval
+rules.evaluate = real_eval
 
 # a QP failure inside the fused, compiled HQP step (backend "activeset") at its 4th call
-import solvers.hqp as hs, solvers.hqp as hqp_module
+import solvers.hqp as hqp_module
 from ckik_qp.qp.activeset import MAX_ITERATIONS
-real_step = hs.hqp_step
+real_step = hqp_module.hqp_step
 
 def failing_step(after):
     calls = [0]
@@ -1009,15 +993,15 @@ def failing_step(after):
         res = real_step(q, J, v, w, lower, upper, qd_max, dt, rho, lam, hard, out, held, vel, state, ws)
         if calls[0] <= after:
             return res
-        state[0], state[1] = hs.STEP_LEVEL1_FAILED, MAX_ITERATIONS
+        state[0], state[1] = hqp_module.STEP_LEVEL1_FAILED, MAX_ITERATIONS
         out[:] = np.nan
-        return 1.0, hs.STEP_LEVEL1_FAILED, MAX_ITERATIONS, -1, res[4], 0, 0
+        return 1.0, hqp_module.STEP_LEVEL1_FAILED, MAX_ITERATIONS, -1, res[4], 0, 0
     return hqp_step
 
-compiled.hqp_step = hqp_module.hqp_step = failing_step(3)
+hqp_module.hqp_step = failing_step(3)
 b = batch.solve_batch(R, lambda: solvers.HQP(backend="activeset"), [Q0], [T], S)
-compiled.hqp_step = hqp_module.hqp_step = failing_step(3)
-r = solve(R, solvers.HQP(backend="activeset"), Q0, T, S)
+hqp_module.hqp_step = failing_step(3)
+r = solve(R, solvers.HQP(backend="activeset"), Q0, T, S, compiled=False)
 out["qp-failure"] = [b.compiled, str(b.failure[0]), int(b.iterations[0]), str(r.failure), r.iterations,
                      b.status[0] == r.status, r.status]
 print(json.dumps(out))

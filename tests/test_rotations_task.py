@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 
 from ckik_qp import InvalidInput, Target, TwistMode, commanded_twist, paper, pose_error
-from ckik_qp.kernels import error_and_twist, log_so3_scalar, workspace
+from ckik_qp.compiled.workspace import workspace
+from ckik_qp.model.kernels import error_and_twist, log_so3_scalar
 from ckik_qp.model.rotations import angle_axis, exp_so3, log_so3
 
 

@@ -9,11 +9,12 @@ import pytest
 
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, StepProblem, solve
-from ckik_qp.kernels import workspace
-from solvers.sns import complement_inplace, safe_bounds, small_svd, sns_workspace_size
-from ckik_qp.linalg import damped_pinv, damped_solve
+from ckik_qp.compiled.workspace import workspace
 from ckik_qp.ik.strategy import Step, integrate
-from solvers.sns import SNS, reference_step, safe_step_bounds, scale_interval, task_scaling_factor
+from ckik_qp.linalg import damped_pinv, damped_solve
+from solvers._sns_kernels import complement_inplace, safe_bounds, small_svd, sns_workspace_size
+from solvers.sns import SNS
+from tests.reference.sns import reference_step, safe_step_bounds, scale_interval, task_scaling_factor
 
 from .problems import (
     ROBOTS,

@@ -136,7 +136,8 @@ def test_one_segment_robot_has_four_variables():
 @pytest.mark.parametrize("damping", [0.0, 1e-6, 1e-2])
 def test_kernels_equal_the_numpy_reference_of_eqs_10_to_12(damping):
     # The compiled masked solves against ckik_qp.linalg on the reduced matrices.
-    from ckik_qp.kernels import damped_solve_masked, prioritized_masked, uniform_scale_kernel, workspace
+    from ckik_qp.compiled.workspace import workspace
+    from ckik_qp.linalg.kernels import damped_solve_masked, prioritized_masked, uniform_scale_kernel
 
     rng = np.random.default_rng(5)
     robot = ROBOTS["three_segment"]

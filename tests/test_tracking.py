@@ -10,9 +10,9 @@ import pytest
 
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, forward
+from ckik_qp.ik.tracking import track
 from ckik_qp.model.paths import circle, from_samples, line
 from ckik_qp.model.rotations import exp_so3, log_so3
-from ckik_qp.ik.tracking import track
 from experiments.cli import main
 from experiments.runner import config_path
 

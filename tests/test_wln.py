@@ -7,9 +7,9 @@ import pytest
 
 import solvers
 from ckik_qp import Failure, InvalidInput, LoopSettings, solve
-from solvers.wln import limit_gradient
 from ckik_qp.linalg import damped_solve, uniform_scale
-from solvers.wln import joint_limit_cost, reference_step
+from solvers.wln import limit_gradient
+from tests.reference.wln import joint_limit_cost, reference_step, reference_weights
 
 from .problems import (
     ROBOTS,
@@ -21,6 +21,11 @@ from .problems import (
     step_problem,
     target_of,
 )
+
+
+def _weights(strategy, problem):
+    """Chan and Dubey's weights at ``problem.q`` against the strategy's stored previous step (numpy reference)."""
+    return reference_weights(problem, strategy.previous)
 
 
 def _wln(damping: float = 1e-6, scaling: bool = True):
@@ -120,7 +125,7 @@ def test_weights_match_a_finite_difference_of_H(name):
     for q in qs:
         # First step of a run: every Delta |dH/dq| counts as >= 0, so w = 1 + |dH/dq|.
         strategy = _wln()
-        w, increasing, cost = strategy.weights(step_problem(robot, q, np.zeros(3), np.zeros(3)))
+        w, increasing, cost = _weights(strategy, step_problem(robot, q, np.zeros(3), np.zeros(3)))
         assert np.array_equal(increasing, robot.bounded)
         assert cost.value == pytest.approx(_H(q, lower, upper), rel=1e-12)
         fd = np.zeros(robot.n)
@@ -142,17 +147,17 @@ def test_weights_follow_the_direction_of_motion():
     toward[2] += 0.01  # theta1 toward its upper limit: |dH/dq| grows, weighted
     toward[0] -= 1.0  # L0 off mid-range (75 mm, dH/dq = 0): |dH/dq| grows, weighted
     # theta2 unchanged: Delta |dH/dq| = 0, Chan and Dubey's ">= 0" branch, weighted
-    w, increasing, cost = strategy.weights(step_problem(robot, toward, np.zeros(3), np.zeros(3)))
+    w, increasing, cost = _weights(strategy, step_problem(robot, toward, np.zeros(3), np.zeros(3)))
     g = np.abs(cost.gradient)
     assert increasing[[0, 2, 4]].all()
     np.testing.assert_array_equal(w[[0, 2, 4]], 1.0 + g[[0, 2, 4]])
     strategy.compute(step_problem(robot, toward, np.zeros(3), np.zeros(3)))
     back = toward.copy()
     back[2] -= 0.005  # theta1 back toward mid-range: |dH/dq| decreases, weight 1
-    w, increasing, _ = strategy.weights(step_problem(robot, back, np.zeros(3), np.zeros(3)))
+    w, increasing, _ = _weights(strategy, step_problem(robot, back, np.zeros(3), np.zeros(3)))
     assert not increasing[2] and w[2] == 1.0
     strategy.reset(robot)  # a new run forgets the history
-    w, increasing, _ = strategy.weights(step_problem(robot, back, np.zeros(3), np.zeros(3)))
+    w, increasing, _ = _weights(strategy, step_problem(robot, back, np.zeros(3), np.zeros(3)))
     assert np.array_equal(increasing, robot.bounded) and w[2] > 1.0
 
 
@@ -178,7 +183,7 @@ def test_a_variable_exactly_at_a_limit_gives_no_nan():
     strategy = _wln()
     strategy.compute(step_problem(robot, q, -push[:3], -push[3:]))
     q_next = q + 1e-3 * inward.qd
-    w, increasing, _ = strategy.weights(step_problem(robot, q_next, np.zeros(3), np.zeros(3)))
+    w, increasing, _ = _weights(strategy, step_problem(robot, q_next, np.zeros(3), np.zeros(3)))
     assert not increasing[2] and w[2] == 1.0
 
 

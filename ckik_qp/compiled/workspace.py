@@ -13,6 +13,7 @@ import numpy as np
 from ckik_qp.compiled.jit import jit
 from ckik_qp.validation import FloatArray
 
+
 def workspace_size(n: int) -> int:
     """Entries of :func:`workspace` for ``n`` variables: enough for every kernel of the project."""
     return 256 + 24 * n + 8 * n * n

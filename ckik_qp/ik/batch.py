@@ -48,6 +48,8 @@ class BatchResult:
         reflections: ``(B,)`` chart-boundary reflections (``theta_boundary: reflect``).
         failure: ``(B,)`` failure per trial (``None`` when converged).
         status: ``(B,)`` last strategy/backend status text.
+        errors: ``(B,)`` ``None``, or ``"Type: message"`` of the exception a trial's strategy
+            raised (a bug in it: that trial is not an IK outcome; the others still ran).
         wall_time_s: Wall time of the whole batch, s.
         time_per_trial_iteration_us: ``wall_time_s / sum(iterations)`` in microseconds.
         compiled: Whether the compiled path ran.
@@ -64,6 +66,7 @@ class BatchResult:
     reflections: np.ndarray
     failure: tuple[Failure | None, ...]
     status: tuple[str, ...]
+    errors: tuple[str | None, ...]
     wall_time_s: float
     time_per_trial_iteration_us: float
     compiled: bool
@@ -155,7 +158,9 @@ def solve_batch(
     P_t, R_t = _targets_arrays(targets, B)
     first = make_strategy()
     val.instance("make_strategy()", first, Strategy, "a ckik_qp.Strategy")
-    out = run_trials(robot, make_strategy, S, P_t[:, None], R_t[:, None], cfg, compiled=compiled, first=first)
+    out = run_trials(
+        robot, make_strategy, S, P_t[:, None], R_t[:, None], cfg, compiled=compiled, first=first, isolate=True
+    )
     tr = out.setup.trials
     total = int(tr.updates.sum())
     return BatchResult(
@@ -170,6 +175,7 @@ def solve_batch(
         reflections=tr.reflections,
         failure=tuple(failure_of(int(c)) for c in tr.outcome),
         status=tuple(out.status),
+        errors=tuple(out.errors),
         wall_time_s=out.wall_time_s,
         time_per_trial_iteration_us=1e6 * out.wall_time_s / max(total, 1),
         compiled=out.compiled,

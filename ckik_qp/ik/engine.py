@@ -34,7 +34,7 @@ from ckik_qp.compiled.workspace import workspace
 from ckik_qp.exceptions import QPError
 from ckik_qp.ik import rules
 from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_signature
-from ckik_qp.ik.rules import Constants, History, Limits, Scratch, Trials, advance_trial, evaluate_trial, new_scratch
+from ckik_qp.ik.rules import Constants, History, Limits, Scratch, Trials, advance_trial, evaluate_trial
 from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
 from ckik_qp.model.robot import Robot
@@ -313,10 +313,31 @@ def _python_trial(robot: Robot, strategy: Strategy, setup: Setup, b: int, model_
     return status
 
 
-def run_python(robot: Robot, make_strategy: Callable[[], Strategy], setup: Setup) -> list[str]:
-    """Run every trial with a fresh ``make_strategy()`` through ``compute``; returns the status texts."""
+def run_python(
+    robot: Robot, make_strategy: Callable[[], Strategy], setup: Setup, *, isolate: bool = False
+) -> tuple[list[str], list[str | None]]:
+    """Run every trial with a fresh ``make_strategy()`` through ``compute``.
+
+    Returns the status texts and, per trial, ``None`` or the exception that a
+    strategy raised (``"Type: message"``, only with ``isolate``: the trial ends
+    with outcome :data:`~ckik_qp.ik.rules.RAISED` and the others still run;
+    without ``isolate`` the exception propagates).
+    """
     model_ws = workspace(robot.n)
-    return [_python_trial(robot, make_strategy(), setup, b, model_ws) for b in range(setup.trials.q.shape[0])]
+    status: list[str] = []
+    errors: list[str | None] = []
+    for b in range(setup.trials.q.shape[0]):
+        try:
+            status.append(_python_trial(robot, make_strategy(), setup, b, model_ws))
+            errors.append(None)
+        except Exception as e:
+            if not isolate:
+                raise
+            setup.trials.outcome[b] = rules.RAISED
+            text = str(e)
+            status.append(f"{type(e).__name__}: {text}" if text else type(e).__name__)
+            errors.append(status[-1])
+    return status, errors
 
 
 @dataclass(frozen=True)
@@ -325,6 +346,7 @@ class Outcome:
 
     setup: Setup
     status: list[str]
+    errors: list[str | None]
     wall_time_s: float
     compiled: bool
 
@@ -341,6 +363,7 @@ def run_trials(
     record: bool = False,
     compiled: bool = True,
     first: Strategy | None = None,
+    isolate: bool = False,
 ) -> Outcome:
     """Run the trials ``(starts[b], targets[b])`` to their ends.
 
@@ -356,6 +379,9 @@ def run_trials(
         compiled: Use the strategy's compiled step when it has one.
         first: A strategy already made (its compiled step decides the driver; it
             also runs the first trial on the Python path).
+        isolate: On the Python path, a trial whose strategy raises ends with
+            :data:`~ckik_qp.ik.rules.RAISED` and the others still run (else the
+            exception propagates).
     """
     strategy = first if first is not None else make_strategy()
     step = strategy.compiled_step() if compiled else None
@@ -369,6 +395,10 @@ def run_trials(
         return made.pop() if made else make_strategy()
 
     t0 = time.perf_counter()
-    status = run_compiled(setup, step) if step is not None else run_python(robot, fresh, setup)
+    if step is not None:
+        status = run_compiled(setup, step)
+        errors: list[str | None] = [None] * len(status)
+    else:
+        status, errors = run_python(robot, fresh, setup, isolate=isolate)
     wall = time.perf_counter() - t0
-    return Outcome(setup, status, wall, step is not None)
+    return Outcome(setup, status, errors, wall, step is not None)

@@ -143,6 +143,7 @@ FAILURES: dict[int, Failure | None] = {
     rules.STALLED: Failure.STALLED,
     rules.STEP_FAILED: Failure.QP_FAILED,
     rules.NON_FINITE: Failure.NON_FINITE,
+    rules.RAISED: None,  # not an IK failure: the record is an error (BatchResult.errors)
 }
 
 

@@ -25,6 +25,7 @@ code                   int   when
 :data:`STALLED`        2     ``stall_after`` consecutive updates moved no variable by more than ``stall_step``
 :data:`STEP_FAILED`    3     the strategy's step failed (a QP failure); no update
 :data:`NON_FINITE`     4     non-finite Jacobian, error, twist or velocity (no update), or a malformed step
+:data:`RAISED`         5     the strategy's ``compute`` raised (a bug in it; batches only, see ``isolate``)
 =====================  ====  ================================================================
 """
 
@@ -45,6 +46,7 @@ LAST = 1
 STALLED = 2
 STEP_FAILED = 3
 NON_FINITE = 4
+RAISED = 5
 
 
 class Constants(NamedTuple):

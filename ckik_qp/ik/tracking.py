@@ -26,10 +26,10 @@ from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.loop import run_one, trace_of
 from ckik_qp.ik.results import Failure, Trace, failure_of
-from ckik_qp.model.paths import Trajectory
-from ckik_qp.model.robot import Robot
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.ik.strategy import Strategy
+from ckik_qp.model.paths import Trajectory
+from ckik_qp.model.robot import Robot
 
 
 @dataclass(frozen=True)
@@ -91,7 +91,13 @@ class TrackingResult:
 
 
 def track(
-    robot: Robot, strategy: Strategy, start: ArrayLike, trajectory: Trajectory, settings: LoopSettings | None = None
+    robot: Robot,
+    strategy: Strategy,
+    start: ArrayLike,
+    trajectory: Trajectory,
+    settings: LoopSettings | None = None,
+    *,
+    compiled: bool = True,
 ) -> TrackingResult:
     """Follow ``trajectory`` from ``start``, one update per control period.
 
@@ -101,6 +107,7 @@ def track(
         start: Start configuration (mm, rad) within the limits.
         trajectory: Target poses sampled at the settings' ``dt``.
         settings: Loop settings; ``dt`` must equal the trajectory's sample period.
+        compiled: Run the strategy's compiled step when it has one (``False``: its ``compute``).
     """
     val.instance("robot", robot, Robot, "a ckik_qp.Robot")
     val.instance("strategy", strategy, Strategy, "a ckik_qp.Strategy (e.g. solvers.create('drm'))")
@@ -112,7 +119,7 @@ def track(
     period = float(trajectory.times[1] - trajectory.times[0])
     if abs(period - cfg.dt) > 1e-12 * max(1.0, cfg.dt):
         raise InvalidInput("trajectory", f"sampled every {period:g} s", f"samples every settings.dt = {cfg.dt:g} s")
-    run = run_one(robot, strategy, q0, trajectory.positions, trajectory.rotations, cfg, record_trace=True, follow=True)
+    run = run_one(robot, strategy, q0, trajectory.positions, trajectory.rotations, cfg, record_trace=True, follow=True, compiled=compiled)
     trace = trace_of(run)
     ep, er = trace.position_error, trace.orientation_error
     contact = trace.held.any(axis=1) | trace.clamped.any(axis=1)

@@ -30,9 +30,9 @@ from typing import NamedTuple, cast
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ckik_qp.model.arc import arc_functions
-from ckik_qp.exceptions import InvalidInput
 from ckik_qp.compiled.workspace import workspace
+from ckik_qp.exceptions import InvalidInput
+from ckik_qp.model.arc import arc_functions
 from ckik_qp.model.kernels import fk_jacobian
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import FloatArray

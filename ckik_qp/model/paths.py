@@ -17,8 +17,8 @@ from numpy.typing import ArrayLike
 
 from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.model.rotations import exp_so3, log_so3
 from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
+from ckik_qp.model.rotations import exp_so3, log_so3
 from ckik_qp.validation import FloatArray
 
 

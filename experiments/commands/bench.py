@@ -25,8 +25,8 @@ from typing import Any
 
 import solvers
 from ckik_qp import validation as val
-from ckik_qp.qp import check_backend, installed_backends
 from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
+from ckik_qp.qp import check_backend, installed_backends
 
 from ..bench_loop import (
     batch_rows,

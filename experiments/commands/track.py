@@ -6,8 +6,8 @@ import argparse
 import sys
 from pathlib import Path
 
-from ckik_qp.model.paths import Trajectory
 from ckik_qp.ik.tracking import track
+from ckik_qp.model.paths import Trajectory
 
 from ..config import strategy_specs
 from ..report import markdown_table

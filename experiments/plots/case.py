@@ -19,8 +19,8 @@ from pathlib import Path
 from typing import Any
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.model.robot import Robot
 from ckik_qp.ik.settings import LoopSettings
+from ckik_qp.model.robot import Robot
 
 from ..config import Case
 from ..runner import RunRecord

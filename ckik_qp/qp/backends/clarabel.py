@@ -19,8 +19,8 @@ from __future__ import annotations
 
 from typing import Any, ClassVar
 
-from ckik_qp.qp.problem import QPStatus
 from ckik_qp.qp.backends.qpsolvers_adapter import QpsolversBackend
+from ckik_qp.qp.problem import QPStatus
 
 _KIND = {
     "Solved": QPStatus.SOLVED,

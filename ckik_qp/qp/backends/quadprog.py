@@ -13,8 +13,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from ckik_qp.qp.problem import QPStatus
 from ckik_qp.qp.backends.qpsolvers_adapter import QpsolversBackend
+from ckik_qp.qp.problem import QPStatus
 
 
 class QuadprogBackend(QpsolversBackend):
