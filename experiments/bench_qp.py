@@ -2,7 +2,9 @@
 
 Each backend runs the HQP strategy through the real loop on the cases of a case
 file (by default the paper's Table III, ``experiments/configs/paper_table3.yaml``,
-with its settings); every call of :meth:`~solvers.hqp.HQP.compute` is timed, and
+with its settings) through the Python driver (``solve(..., compiled=False)``), so
+that every call of :meth:`~solvers.hqp.HQP.compute` is timed (the ``activeset``
+backend's compiled step is the same kernel ``compute`` calls), and
 the row reports the median and 90th percentile over the run, the backends' own
 solve times per level (from ``Step.info``; none for ``activeset``, whose fused
 step solves both levels in one compiled call), the loop's wall time per
@@ -143,11 +145,11 @@ def bench_hqp(
         if cf.cases:  # load compiled code / libraries outside the timing (numba cache, cvxpy compilation)
             first = cf.cases[0]
             strategy = solvers.REGISTRY.create({"name": "hqp", **params}, field="hqp")
-            solve(cf.robot, strategy, first.start, first.target, warm_up, record_trace=False)
+            solve(cf.robot, strategy, first.start, first.target, warm_up, record_trace=False, compiled=False)
         for case in cf.cases:
             strategy = solvers.REGISTRY.create({"name": "hqp", **params}, field="hqp")
             timing = _Timing(strategy)
-            res = solve(cf.robot, strategy, case.start, case.target, settings, record_trace=False)
+            res = solve(cf.robot, strategy, case.start, case.target, settings, record_trace=False, compiled=False)
             rows.append(
                 QPBenchRow(
                     backend=backend,

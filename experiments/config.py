@@ -146,14 +146,14 @@ def strategy_specs(
             params = dict(item)
             label = params.pop("label", None)
             name = params.get("name")
-            solvers.REGISTRY.create(params, defaults={"damping": settings.damping}, field=where)
+            built = solvers.REGISTRY.create(params, defaults={"damping": settings.damping}, field=where)
             params.pop("name")
             if label is not None and not isinstance(label, str):
                 raise InvalidInput(f"{where}.label", label, "a string")
-            label = label or name
+            label = label or built.name  # a plugin's "module:Class" is labelled by its registered name
         else:
-            solvers.REGISTRY.create(item, field=where)
-            name, params, label = item, {}, item
+            built = solvers.REGISTRY.create(item, field=where)
+            name, params, label = item, {}, built.name
         specs.append(StrategySpec(str(label), str(name), params))
     labels = [s.label for s in specs]
     for i, s in enumerate(specs):

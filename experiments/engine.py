@@ -2,7 +2,8 @@
 
 A :class:`Job` is a chunk of trials that share one grid point and one strategy
 (same robot, same loop settings, same strategy parameters), so an engine may run
-them one after the other (:func:`run_chunk`, here) or all at once in lockstep.
+them one ``solve`` after the other (:func:`run_chunk`) or in one batch
+(:func:`run_batch`, the default).
 An engine is any function ``engine(job: Job) -> list[TrialRow]`` that returns one
 row per trial of the job, in any order, and never raises for a failing trial:
 an exception while running a trial becomes a row with ``failure = "error"`` and

@@ -25,10 +25,10 @@ in the *normalised* velocity :math:`y = D^{-1} \\dot q` (dimensionless, in
 for first-order backends. The change of variables does not change the
 minimisers.
 
-``J_v`` is 3 x n, so without ``rho`` the level-1 optimum is a set, not a point
-(DESIGN.md, "The position level of the hierarchical QP is degenerate"). The
-small ``regularization`` ``rho`` (in (mm/s)^2, weighting the *normalised*
-velocity, so that a prismatic and a revolute variable are penalised alike)
+``J_v`` is 3 x n, so without ``rho`` the level-1 optimum is a set, not a point:
+the position level is degenerate, and backends return different ``qd`` with the
+same ``J_v qd``. The small ``regularization`` ``rho`` (in (mm/s)^2, weighting the
+*normalised* velocity, so that a prismatic and a revolute variable are penalised alike)
 picks one element, makes level 1 strictly convex (condition number about
 ``|J_v D|^2 / rho``, ~1e6 at the default: first-order backends then reach their
 tolerance) and shifts the position task by only ``O(rho / sigma^2)`` relative,
@@ -73,12 +73,14 @@ solver, :mod:`ckik_qp.qp.activeset`), both levels and everything above are one
 compiled kernel (:func:`hqp_step`) instead of :class:`~ckik_qp.qp.QPProblem`
 objects handed to the generic layer (:meth:`HQP.compute_generic`, which the other
 backends use and which gives the same step to rounding). The loop runs it as the
-strategy's compiled step (:func:`hqp_abi_step`); :meth:`HQP.compute` runs it too. Its ``Step.info`` is smaller: ``level1``,
-``level2`` (solver status texts, e.g. ``"optimal"``), ``fallback``, ``level1_iterations``,
-``level2_iterations``, ``velocity_active``, ``nudged`` and ``fused = True``; there
-are no per-level solve times (both levels are one call). The working sets of
-both levels are kept between iterations as warm starts and cleared by
-:meth:`HQP.reset`.
+strategy's compiled step (:func:`hqp_abi_step`); :meth:`HQP.compute` runs it too.
+Its ``Step.info`` is smaller: ``level1``, ``level2`` (solver status texts, e.g.
+``"optimal"``), ``fallback``, ``level1_iterations``, ``level2_iterations``,
+``velocity_active``, ``nudged`` and ``fused = True``; there are no per-level
+solve times (both levels are one call). The working sets of both levels are kept
+between iterations as warm starts: in each trial's ABI state (zero at its start)
+in the compiled loop, and on the instance, cleared by :meth:`HQP.reset`, for
+:meth:`HQP.compute`.
 """
 
 from __future__ import annotations
@@ -93,6 +95,7 @@ from ckik_qp.exceptions import InvalidInput, QPError
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy, integrate
 from ckik_qp.linalg import uniform_scale
+from ckik_qp.linalg.kernels import uniform_scale_kernel
 from ckik_qp.model.robot import Robot
 from ckik_qp.qp.activeset import (
     INACCURATE,
@@ -248,6 +251,133 @@ def _finite_check(x: FloatArray, lb: FloatArray, ub: FloatArray, scale: float) -
 
 
 @jit
+def _failed(
+    state: FloatArray,
+    code: int,
+    detail: int,
+    out: FloatArray,
+    held: Any,
+    vel: Any,
+    scale: float,
+    s1: int,
+    s2: int,
+    it1: int,
+    it2: int,
+) -> tuple[float, int, int, int, int, int, int]:
+    """A failed step: ``out`` all NaN, no mask set, ``state`` holding ``code`` and the solver status ``detail``."""
+    for i in range(out.shape[0]):
+        out[i] = np.nan
+        held[i] = False
+        vel[i] = False
+    state[0] = code
+    state[1] = detail
+    return scale, code, s1, s2, it1, it2, 0
+
+
+@jit
+def _levels_data(
+    q: FloatArray,
+    J: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    hard: bool,
+    lo: FloatArray,
+    hi: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    ones: FloatArray,
+    d2: FloatArray,
+    M1: FloatArray,
+    M2: FloatArray,
+) -> float:
+    """The data both levels share, in the normalised velocity ``y = D^{-1} qd``, ``D = diag(qd_max)``.
+
+    The box of ``qd`` (:meth:`~ckik_qp.ik.strategy.StepProblem.step_bounds`, velocity limits only when
+    ``hard``) into ``lo``, ``hi`` and that of ``y`` into ``lb = lo / qd_max``, ``ub = hi / qd_max``; the
+    level-1 weights (``ones``), the level-2 weights ``d2 = qd_max^2`` (the damping acts on ``||D y||^2``),
+    ``M1 = J_v D`` and ``M2 = J_w D``. Returns the bound scale ``max(1, |finite bounds of y|)``.
+    """
+    bscale = 1.0
+    for i in range(q.shape[0]):
+        plo = (lower[i] - q[i]) / dt
+        phi = (upper[i] - q[i]) / dt
+        if hard:
+            plo = max(-qd_max[i], plo)
+            phi = min(qd_max[i], phi)
+        lo[i] = plo
+        hi[i] = phi
+        di = qd_max[i]
+        lb[i] = plo / di
+        ub[i] = phi / di
+        if abs(lb[i]) < np.inf:
+            bscale = max(bscale, abs(lb[i]))
+        if abs(ub[i]) < np.inf:
+            bscale = max(bscale, abs(ub[i]))
+        ones[i] = 1.0
+        d2[i] = di * di
+        for a in range(3):
+            M1[a, i] = J[a, i] * di
+            M2[a, i] = J[3 + a, i] * di
+    return bscale
+
+
+@jit
+def _checked_level2(
+    s2: int, y2: FloatArray, lb: FloatArray, ub: FloatArray, bscale: float, M1: FloatArray, b2: FloatArray
+) -> int:
+    """Level 2's status after the checks of :class:`~ckik_qp.qp.QPBackend`: a solved ``y2`` outside the box by
+    more than ``TOLERANCE * bscale``, or off ``M1 y = b2`` by more than ``TOLERANCE`` times its scale, is
+    ``INACCURATE``."""
+    if s2 != SOLVED:
+        return s2
+    if not _finite_check(y2, lb, ub, bscale):
+        return INACCURATE
+    resid, escale = equality_residual(M1, b2, y2)
+    if resid > TOLERANCE * escale:
+        return INACCURATE
+    return s2
+
+
+@jit
+def _velocity_and_active_bounds(
+    q: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    hard: bool,
+    y: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    lo: FloatArray,
+    hi: FloatArray,
+    tol: float,
+    out: FloatArray,
+    held: Any,
+    vel: Any,
+) -> None:
+    """``qd = clip(D y, lo, hi)`` into ``out``, and the masks of the bounds ``y`` is on (within ``tol``).
+
+    An active bound is a position bound (``held``) when the position limit is the tighter side of the
+    box, else a velocity bound (``vel``); with ``hard`` false every bound is a position bound.
+    """
+    for i in range(q.shape[0]):
+        at_lo = y[i] <= lb[i] + tol
+        at_hi = y[i] >= ub[i] - tol
+        if hard:
+            pos_lo = (lower[i] - q[i]) / dt >= -qd_max[i]
+            pos_hi = (upper[i] - q[i]) / dt <= qd_max[i]
+            held[i] = (at_lo and pos_lo) or (at_hi and pos_hi)
+            vel[i] = (at_lo and not pos_lo) or (at_hi and not pos_hi)
+        else:
+            held[i] = at_lo or at_hi
+            vel[i] = False
+        out[i] = min(max(y[i] * qd_max[i], lo[i]), hi[i])
+
+
+@jit
 def hqp_step(
     q: FloatArray,
     J: FloatArray,
@@ -296,13 +426,9 @@ def hqp_step(
     st1 = state[STATE_HEADER : STATE_HEADER + n]
     st2 = state[STATE_HEADER + n : STATE_HEADER + 2 * n]
     if ws.shape[0] < hqp_workspace_size(n):
-        for i in range(n):
-            out[i] = np.nan
-            held[i] = False
-            vel[i] = False
-        state[0] = STEP_LEVEL1_FAILED
-        state[1] = WORKSPACE_TOO_SMALL
-        return 1.0, STEP_LEVEL1_FAILED, WORKSPACE_TOO_SMALL, -1, 0, 0, 0
+        return _failed(
+            state, STEP_LEVEL1_FAILED, WORKSPACE_TOO_SMALL, out, held, vel, 1.0, WORKSPACE_TOO_SMALL, -1, 0, 0
+        )
     o = 0
     lo = ws[o : o + n]
     o += n
@@ -331,48 +457,21 @@ def hqp_step(
     none = ws[o : o + 3]  # empty equality data of level 1 (views of length 0)
     o += 3
     rest = ws[o:]
-    # The box [lo, hi] of qd and [lb, ub] = [lo, hi] / qd_max of y; the bound scale of level 1.
-    bscale = 1.0
-    for i in range(n):
-        plo = (lower[i] - q[i]) / dt
-        phi = (upper[i] - q[i]) / dt
-        if hard:
-            plo = max(-qd_max[i], plo)
-            phi = min(qd_max[i], phi)
-        lo[i] = plo
-        hi[i] = phi
-        di = qd_max[i]
-        lb[i] = plo / di
-        ub[i] = phi / di
-        if abs(lb[i]) < np.inf:
-            bscale = max(bscale, abs(lb[i]))
-        if abs(ub[i]) < np.inf:
-            bscale = max(bscale, abs(ub[i]))
-        ones[i] = 1.0
-        d2[i] = di * di
-        for a in range(3):
-            M1[a, i] = J[a, i] * di
-            M2[a, i] = J[3 + a, i] * di
-        y1[i] = 0.0
-    # Level 1: min 1/2 |J_v D y - v|^2 + rho/2 |y|^2 over the box.
+    bscale = _levels_data(q, J, lower, upper, qd_max, dt, hard, lo, hi, lb, ub, ones, d2, M1, M2)
+    # Level 1: min 1/2 |J_v D y - v|^2 + rho/2 |y|^2 over the box, from y = 0.
+    y1[:] = 0.0
     cap1 = default_max_iterations(n, 0)
     s1, it1 = bls_solve(M1, v, rho, ones, none[0:0].reshape(0, n), none[0:0], lb, ub, y1, st1, mult, cap1, rest)
     if s1 == SOLVED and not _finite_check(y1, lb, ub, bscale):
         s1 = INACCURATE
     if s1 != SOLVED:
-        for i in range(n):
-            st1[i] = 0.0
-            st2[i] = 0.0
-            out[i] = np.nan
-            held[i] = False
-            vel[i] = False
-        state[0] = STEP_LEVEL1_FAILED
-        state[1] = s1
-        return 1.0, STEP_LEVEL1_FAILED, s1, -1, it1, 0, 0
+        st1[:] = 0.0
+        st2[:] = 0.0
+        return _failed(state, STEP_LEVEL1_FAILED, s1, out, held, vel, 1.0, s1, -1, it1, 0)
     for i in range(n):
         y1[i] = min(max(y1[i], lb[i]), ub[i])
         y2[i] = y1[i]
-    # Level 2: min 1/2 |J_w D y - w|^2 + lam/2 |D y|^2 over the box and J_v D y = J_v D y1.
+    # Level 2: min 1/2 |J_w D y - w|^2 + lam/2 |D y|^2 over the box and J_v D y = J_v D y1, from y1.
     for a in range(3):
         s = 0.0
         for i in range(n):
@@ -380,54 +479,25 @@ def hqp_step(
         b2[a] = s
     cap2 = default_max_iterations(n, 3)
     s2, it2 = bls_solve(M2, w, lam, d2, M1, b2, lb, ub, y2, st2, mult, cap2, rest)
-    if s2 == SOLVED:
-        if not _finite_check(y2, lb, ub, bscale):
-            s2 = INACCURATE
-        else:
-            resid, escale = equality_residual(M1, b2, y2)
-            if resid > TOLERANCE * escale:
-                s2 = INACCURATE
+    s2 = _checked_level2(s2, y2, lb, ub, bscale, M1, b2)
     code = STEP_OK
     y = y2
     if s2 == SOLVED:
         for i in range(n):
             y2[i] = min(max(y2[i], lb[i]), ub[i])
     elif s2 in (NON_FINITE, WORKSPACE_TOO_SMALL):
-        for i in range(n):
-            st2[i] = 0.0
-            out[i] = np.nan
-            held[i] = False
-            vel[i] = False
-        state[0] = STEP_LEVEL2_FAILED
-        state[1] = s2
-        return 1.0, STEP_LEVEL2_FAILED, s1, s2, it1, it2, 0
+        st2[:] = 0.0
+        return _failed(state, STEP_LEVEL2_FAILED, s2, out, held, vel, 1.0, s1, s2, it1, it2)
     else:  # iteration limit, infeasible or inaccurate: the clipped level-1 solution
         code = STEP_FALLBACK
         y = y1
-        for i in range(n):
-            st2[i] = 0.0
-    # Active bounds (within the tolerance): position ones are "held", the others velocity ones.
-    tol = TOLERANCE * bscale
-    for i in range(n):
-        at_lo = y[i] <= lb[i] + tol
-        at_hi = y[i] >= ub[i] - tol
-        if hard:
-            pos_lo = (lower[i] - q[i]) / dt >= -qd_max[i]
-            pos_hi = (upper[i] - q[i]) / dt <= qd_max[i]
-            held[i] = (at_lo and pos_lo) or (at_hi and pos_hi)
-            vel[i] = (at_lo and not pos_lo) or (at_hi and not pos_hi)
-        else:
-            held[i] = at_lo or at_hi
-            vel[i] = False
-        out[i] = min(max(y[i] * qd_max[i], lo[i]), hi[i])
+        st2[:] = 0.0
+    _velocity_and_active_bounds(
+        q, lower, upper, qd_max, dt, hard, y, lb, ub, lo, hi, TOLERANCE * bscale, out, held, vel
+    )
     scale = 1.0
-    if not hard:
-        for i in range(n):
-            a = abs(out[i])
-            if a > 0.0:
-                ratio = qd_max[i] / a
-                if ratio < scale:
-                    scale = ratio
+    if not hard:  # eq. (12)
+        scale = uniform_scale_kernel(out, qd_max)
         for i in range(n):
             out[i] = out[i] * scale
     nudged = _keep_inside(q, out, dt, lower, upper)
@@ -490,7 +560,9 @@ def hqp_abi_step(
     from ``ws``.
     """
     n = q.shape[0]
-    res = hqp_step(q, J, v, w, lower, upper, qd_max, dt, params[0], params[1], params[2] != 0.0, qd, held, ws[:n], state, ws[n:])
+    res = hqp_step(
+        q, J, v, w, lower, upper, qd_max, dt, params[0], params[1], params[2] != 0.0, qd, held, ws[:n], state, ws[n:]
+    )
     return res[0]
 
 

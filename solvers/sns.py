@@ -67,14 +67,6 @@ from solvers._sns_kernels import RANK_RTOL, REACH_TOL, VIOLATION_RTOL, sns_veloc
 SATURATION_MODES = ("per_task", "inherited")
 
 
-
-class TaskScales(NamedTuple):
-    """Task scaling factors of one SNS step, in ``[0, 1]`` (0: task not executed)."""
-
-    position: float
-    orientation: float
-
-
 class TaskScales(NamedTuple):
     """Task scaling factors of one SNS step, in ``[0, 1]`` (0: task not executed)."""
 
@@ -103,7 +95,6 @@ class SNSInfo:
 def _outside_limits(problem: StepProblem, i: int) -> InvalidInput:
     q, lower, upper = problem.q, problem.lower, problem.upper
     return InvalidInput(f"problem.q[{i}]", float(q[i]), f"a value within the limits [{lower[i]:g}, {upper[i]:g}]")
-
 
 
 def sns_workspace_entries(n: int) -> int:

@@ -95,7 +95,7 @@ def limit_gradient(q: FloatArray, lower: FloatArray, upper: FloatArray, grad: Fl
 
     over the variables with two finite limits (0 for the others); ``+inf`` at or
     above an upper limit, ``-inf`` at or below a lower one, ``+-inf`` where the
-    product of the distances underflows (``joint_limit_cost`` of ``solvers.wln``).
+    product of the distances underflows (as ``joint_limit_cost`` of the numpy oracle ``tests/reference/wln.py``).
     """
     value = 0.0
     for i in range(q.shape[0]):
@@ -157,13 +157,13 @@ def wln_velocity(
         q, J, v, w, lower, upper, qd_max: The step problem (mm, rad, s).
         damping: ``lambda`` of eq. (11).
         scaling: Apply eq. (12).
-        state: ``(n + 1,)`` per-run state (:func:`wln_state_size`), zero at the
+        state: ``(n + 1,)`` the history (the ABI state of :func:`wln_state_size` without its status entry), zero at the
             start of a run.
         out: ``(n,)`` receives the joint velocity.
         held: ``(n,)`` boolean, receives the variables held at a limit.
         report: ``(1 + 2 n,)`` receives ``[H(q), weights used (inf: held),
             increasing (1.0/0.0: bounded, not at a limit, weighted branch)]``.
-        ws: Workspace (:func:`ckik_qp.kernels.workspace`).
+        ws: Workspace (:func:`ckik_qp.compiled.workspace.workspace`).
     """
     n = q.shape[0]
     grad = ws[0:n]
@@ -260,7 +260,9 @@ def wln_step(
     The kernel's history is ``state[1:]``; its report is carved from ``ws``.
     """
     k = 1 + 2 * q.shape[0]
-    return wln_velocity(q, J, v, w, lower, upper, qd_max, params[0], params[1] != 0.0, state[1:], qd, held, ws[:k], ws[k:])
+    return wln_velocity(
+        q, J, v, w, lower, upper, qd_max, params[0], params[1] != 0.0, state[1:], qd, held, ws[:k], ws[k:]
+    )
 
 
 class WLN(Strategy):

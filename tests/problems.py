@@ -11,7 +11,9 @@ from ckik_qp import Robot, Segment, StepProblem, Target, forward_and_jacobian, o
 
 ROBOTS: dict[str, Robot] = {"one_segment": one_segment(), "paper": paper(), "three_segment": three_segment()}
 
-#: The bending angles the DESIGN notes single out as delicate (rad).
+#: Delicate bending angles (rad): 0 and tiny values, where the closed forms of ``sin t / t`` and
+#: ``(1 - cos t)/t`` cancel catastrophically, and both sides of the series switch at
+#: ``ckik_qp.model.arc.SERIES_BELOW = 0.5``.
 DELICATE_THETAS = (0.0, 1e-9, 1e-6, 1e-3, 0.1, 0.4999, 0.5, 0.5001)
 
 TABLE3 = {

@@ -39,6 +39,7 @@ def test_compiled_steps_parameters_and_state_sizes():
         assert wln.state_entries(n) == n + 2  # the status, a "has history" flag and |dH/dq|
         assert sns.state_entries(n) == 1  # the status only
 
+
 @pytest.mark.parametrize("robot_name", ["paper", "three_segment"])
 @pytest.mark.parametrize("spec", SPECS, ids=["sns", "sns-inherited", "wln", "wln-unscaled"])
 def test_batch_outcomes_equal_single_trial_loop(robot_name, spec):

@@ -398,7 +398,8 @@ BAD_PYTHON: list[tuple[str, Thunk, str]] = [
     (
         "strategy-unknown",
         lambda: solvers.create("drn"),
-        r"^strategy: got 'drn', expected one of 'crmrc', 'drm', 'hqp', 'sns', 'wln'.* \(registered strategies, 'module:Class' or an entry point\)$",
+        r"^strategy: got 'drn', expected one of 'crmrc', 'drm', 'hqp', 'sns', 'wln'.* "
+        r"\(registered strategies, 'module:Class' or an entry point\)$",
     ),
     (
         "strategy-number",
@@ -880,12 +881,15 @@ def test_fault_in_the_tracking_loop_stops_it_early_and_says_why(mode, failure, s
     assert math.isfinite(res.max_position_error)
 
 
-def test_a_strategy_bug_propagates_from_solve_but_not_from_a_sweep():
-    """Any other exception is a bug in the strategy: ``solve`` raises it; the sweep engines record it."""
+def test_a_strategy_bug_propagates_from_solve_but_not_from_a_batch():
+    """Any other exception is a bug in the strategy: ``solve`` raises it; a batch records it for that trial
+    alone (the other trials still run), and the sweep engines store it as an error row."""
     with pytest.raises(RuntimeError, match="bug in the strategy"):
         solve(R, Faulty(mode="raise"), Q0, TARGET, SHORT)
-    with pytest.raises(RuntimeError, match="bug in the strategy"):
-        solve_batch(R, lambda: Faulty(mode="raise"), [Q0], [TARGET], SHORT)
+    made = iter([Faulty(mode="raise"), solvers.create("drm"), solvers.create("drm")])
+    b = solve_batch(R, lambda: next(made), [Q0, Q0], [TARGET, TARGET], SHORT)
+    assert b.errors[0] is not None and b.errors[0].startswith("RuntimeError: bug in the strategy")
+    assert b.errors[1] is None and b.failure[0] is None and b.iterations[1] > 0
 
 
 class _PoisonedAdvance:

@@ -11,9 +11,9 @@ import solvers
 from ckik_qp import InvalidInput, LoopSettings, StepProblem, solve
 from ckik_qp.compiled.workspace import workspace
 from ckik_qp.ik.strategy import Step, integrate
-from ckik_qp.linalg import damped_pinv, damped_solve
 from solvers._sns_kernels import complement_inplace, safe_bounds, small_svd, sns_workspace_size
 from solvers.sns import SNS
+from tests.reference.linalg import damped_pinv, damped_solve
 from tests.reference.sns import reference_step, safe_step_bounds, scale_interval, task_scaling_factor
 
 from .problems import (

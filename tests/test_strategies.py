@@ -7,7 +7,8 @@ import pytest
 
 import solvers
 from ckik_qp import InvalidInput, LoopSettings, Robot, Segment, solve
-from ckik_qp.linalg import damped_solve, prioritized_solve, uniform_scale
+from ckik_qp.linalg import uniform_scale
+from tests.reference.linalg import damped_solve, prioritized_solve
 
 from .problems import ROBOTS, TABLE3, interior_problem, random_configurations, step_problem, target_of
 

@@ -7,8 +7,9 @@ import pytest
 
 import solvers
 from ckik_qp import Failure, InvalidInput, LoopSettings, solve
-from ckik_qp.linalg import damped_solve, uniform_scale
+from ckik_qp.linalg import uniform_scale
 from solvers.wln import limit_gradient
+from tests.reference.linalg import damped_solve
 from tests.reference.wln import joint_limit_cost, reference_step, reference_weights
 
 from .problems import (

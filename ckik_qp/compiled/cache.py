@@ -6,7 +6,7 @@ step in ``solvers/hqp.py``) would silently reuse stale machine code. Every modul
 that defines kernels therefore gets a cache folder named by a hash of its *source
 closure*: its own file and, transitively, every module it imports from the
 packages ``ckik_qp`` and ``solvers`` and from its own top-level package (a
-plugin's). Editing any of those starts a fresh folder for that module only, so
+plugin's; :func:`source_closure`). Editing any of those starts a fresh folder for that module only, so
 editing one strategy recompiles that strategy and nothing else, while editing a
 core kernel recompiles every module that imports it.
 
@@ -46,15 +46,18 @@ def _module_file(name: str) -> Path | None:
     return Path(path).resolve()
 
 
-def _is_package(name: str) -> bool:
-    module = sys.modules.get(name)
-    if module is not None:
-        return hasattr(module, "__path__")
+def _is_module(name: str) -> bool:
+    """Whether ``name`` is an importable module (as opposed to a name defined in its parent)."""
+    if name in sys.modules:
+        return True
+    parent = name.rpartition(".")[0]
+    module = sys.modules.get(parent)
+    if module is not None and not hasattr(module, "__path__"):
+        return False  # a plain module has no submodules
     try:
-        spec = importlib.util.find_spec(name)
+        return importlib.util.find_spec(name) is not None
     except (ImportError, ValueError):
         return False
-    return spec is not None and spec.submodule_search_locations is not None
 
 
 def imported_modules(name: str, path: Path) -> set[str]:
@@ -74,15 +77,22 @@ def imported_modules(name: str, path: Path) -> set[str]:
                 prefix = node.module or ""
             if not prefix:
                 continue
-            found.add(prefix)
-            if _is_package(prefix):  # `from pkg import submodule`
-                found.update(f"{prefix}.{alias.name}" for alias in node.names)
+            submodules = [f"{prefix}.{a.name}" for a in node.names if _is_module(f"{prefix}.{a.name}")]
+            found.update(submodules)
+            if len(submodules) < len(node.names):  # names defined (or re-exported) by `prefix` itself
+                found.add(prefix)
     return found
 
 
 def source_closure(name: str) -> list[Path]:
     """Source files module ``name`` can depend on: itself and, transitively, its imports within
-    :data:`PROJECT_PACKAGES` and its own top-level package (each package's ``__init__`` included)."""
+    :data:`PROJECT_PACKAGES` and its own top-level package.
+
+    ``from pkg import sub`` with ``sub`` a module follows ``sub`` only; importing a
+    name that ``pkg`` itself defines or re-exports follows ``pkg/__init__.py`` and
+    everything it imports. A parent package a module merely lives in is not
+    followed: compiled code can only use what its module imports.
+    """
     roots = {*PROJECT_PACKAGES, name.partition(".")[0]}
     seen: dict[str, Path] = {}
     todo = [name]
@@ -94,9 +104,6 @@ def source_closure(name: str) -> list[Path]:
         if path is None:
             continue
         seen[mod] = path
-        parent = mod.rpartition(".")[0]
-        if parent:
-            todo.append(parent)
         todo.extend(imported_modules(mod, path))
     return sorted(set(seen.values()))
 

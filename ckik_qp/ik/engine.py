@@ -34,7 +34,16 @@ from ckik_qp.compiled.workspace import workspace
 from ckik_qp.exceptions import QPError
 from ckik_qp.ik import rules
 from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_signature
-from ckik_qp.ik.rules import Constants, History, Limits, Scratch, Trials, advance_trial, evaluate_trial
+from ckik_qp.ik.rules import (
+    Constants,
+    History,
+    Limits,
+    Scratch,
+    Trials,
+    advance_trial,
+    evaluate_trial,
+    new_scratch,
+)
 from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
 from ckik_qp.model.robot import Robot
@@ -183,7 +192,7 @@ def _compiled_loop_py(
 ) -> None:
     """Run every trial of ``tr`` whose outcome is still ``RUNNING`` to its end with the compiled ``step``."""
     B, n = tr.q.shape
-    sc = Scratch(np.empty((6, n)), np.empty(6), np.empty(n), np.empty(n, np.bool_), model_ws)
+    sc = new_scratch(n, model_ws)
     qd = np.empty(n)
     held = np.empty(n, np.bool_)
     v = sc.twist[0:3]
@@ -233,22 +242,24 @@ def _compiled_loop(setup: Setup) -> Callable[..., None]:
     return cast(Callable[..., None], loop)
 
 
-def run_compiled(setup: Setup, step: CompiledStep) -> list[str]:
-    """Run every trial with the compiled ``step``; returns each trial's status text."""
+def compiled_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]:
+    """Compile (or load) the loop and ``step`` now; returns the call that runs every trial with them.
+
+    The call returns each trial's status text. Loading compiled code is kept out
+    of the call, so timing it times the run alone.
+    """
     n = setup.trials.q.shape[1]
     kernel = step.kernel
     loop = _compiled_loop(setup)
-    loop(
-        kernel.function,
-        step.parameter_array(),
-        setup.constants,
-        setup.limits,
-        setup.trials,
-        setup.history,
-        np.empty(kernel.workspace_entries(n)),
-        workspace(n),
-    )
-    return [kernel.status_text(state) for state in setup.trials.step_state]
+    function = kernel.function
+    params = step.parameter_array()
+    step_ws, model_ws = np.empty(kernel.workspace_entries(n)), workspace(n)
+
+    def run() -> list[str]:
+        loop(function, params, setup.constants, setup.limits, setup.trials, setup.history, step_ws, model_ws)
+        return [kernel.status_text(state) for state in setup.trials.step_state]
+
+    return run
 
 
 # ----------------------------------------------------------------- the Python loop
@@ -284,8 +295,7 @@ def _python_trial(robot: Robot, strategy: Strategy, setup: Setup, b: int, model_
     """
     c, lim, tr, hist = setup.constants, setup.limits, setup.trials, setup.history
     n = robot.n
-    q_new, clipped = np.empty(n), np.empty(n, np.bool_)
-    sc = Scratch(np.empty((6, n)), np.empty(6), q_new, clipped, model_ws)
+    sc = new_scratch(n, model_ws)
     strategy.reset(robot)
     status = "ok"
     code = evaluate_trial(c, lim, tr, hist, sc, b)
@@ -307,7 +317,7 @@ def _python_trial(robot: Robot, strategy: Strategy, setup: Setup, b: int, model_
             break
         status = step.status
         qd, held = arrays
-        sc = Scratch(np.empty((6, n)), np.empty(6), q_new, clipped, model_ws)
+        sc = Scratch(np.empty((6, n)), np.empty(6), sc.q_new, sc.clipped, model_ws)  # fresh J and twist
         code = advance_trial(c, lim, tr, hist, sc, b, qd, held, held.shape[0] > 0, float(step.scale))
     tr.outcome[b] = code
     return status
@@ -386,17 +396,16 @@ def run_trials(
     strategy = first if first is not None else make_strategy()
     step = strategy.compiled_step() if compiled else None
     entries = step.kernel.state_entries(robot.n) if step is not None else 1
-    setup = make_setup(
-        robot, cfg, starts, target_positions, target_rotations, entries, follow=follow, record=record
-    )
+    setup = make_setup(robot, cfg, starts, target_positions, target_rotations, entries, follow=follow, record=record)
     made = [strategy]
 
     def fresh() -> Strategy:
         return made.pop() if made else make_strategy()
 
+    run = compiled_runner(setup, step) if step is not None else None
     t0 = time.perf_counter()
-    if step is not None:
-        status = run_compiled(setup, step)
+    if run is not None:
+        status = run()
         errors: list[str | None] = [None] * len(status)
     else:
         status, errors = run_python(robot, fresh, setup, isolate=isolate)

@@ -11,7 +11,7 @@ A name resolves, in this order, to
    ``pyproject.toml``::
 
        [project.entry-points."ckik_qp.strategies"]
-       jt = "my_strategies:DampedJacobianTranspose"
+       my_strategy = "my_package.strategies:MyStrategy"
 
 A resolved plugin class is registered under its own :attr:`Strategy.name`, so
 records name it as they name the package's strategies.
@@ -105,10 +105,7 @@ class StrategyRegistry:
             cls = self._classes.get(name)
             if cls is not None:
                 return cls
-            if ":" in name:
-                cls = import_class(name, field)
-            else:
-                cls = load_entry_point(name, field)
+            cls = import_class(name, field) if ":" in name else load_entry_point(name, field)
             if cls is not None:
                 known = self._classes.get(cls.name)
                 if known is not None and known is not cls:

@@ -336,6 +336,7 @@ def advance_trial(
     return code
 
 
+@jit
 def new_scratch(n: int, model_workspace: FloatArray) -> Scratch:
     """Fresh :class:`Scratch` for ``n`` variables around a model workspace."""
     return Scratch(np.empty((6, n)), np.empty(6), np.empty(n), np.empty(n, np.bool_), model_workspace)

@@ -14,7 +14,6 @@ The package's strategies live in ``solvers/``, one per file; the registry is
 from __future__ import annotations
 
 import inspect
-from abc import ABC
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any, ClassVar
@@ -141,7 +140,7 @@ class Step:
     info: Mapping[str, Any] = field(default_factory=dict)
 
 
-class Strategy(ABC):
+class Strategy:
     """Base class of IK strategies.
 
     Subclasses set :attr:`name`, take their parameters as keyword-only

@@ -111,7 +111,9 @@ def track(
     """
     val.instance("robot", robot, Robot, "a ckik_qp.Robot")
     val.instance("strategy", strategy, Strategy, "a ckik_qp.Strategy (e.g. solvers.create('drm'))")
-    val.instance("trajectory", trajectory, Trajectory, "a ckik_qp.model.paths.Trajectory (paths.line, circle, from_samples)")
+    val.instance(
+        "trajectory", trajectory, Trajectory, "a ckik_qp.model.paths.Trajectory (paths.line, circle, from_samples)"
+    )
     if settings is not None:
         val.instance("settings", settings, LoopSettings, "LoopSettings")
     cfg = settings or LoopSettings()
@@ -119,7 +121,17 @@ def track(
     period = float(trajectory.times[1] - trajectory.times[0])
     if abs(period - cfg.dt) > 1e-12 * max(1.0, cfg.dt):
         raise InvalidInput("trajectory", f"sampled every {period:g} s", f"samples every settings.dt = {cfg.dt:g} s")
-    run = run_one(robot, strategy, q0, trajectory.positions, trajectory.rotations, cfg, record_trace=True, follow=True, compiled=compiled)
+    run = run_one(
+        robot,
+        strategy,
+        q0,
+        trajectory.positions,
+        trajectory.rotations,
+        cfg,
+        record_trace=True,
+        follow=True,
+        compiled=compiled,
+    )
     trace = trace_of(run)
     ep, er = trace.position_error, trace.orientation_error
     contact = trace.held.any(axis=1) | trace.clamped.any(axis=1)

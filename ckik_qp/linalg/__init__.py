@@ -1,6 +1,6 @@
-"""Linear algebra of the strategies: numpy forms (:mod:`.dense`) and compiled kernels (:mod:`.kernels`)."""
+"""Linear algebra of the strategies: compiled solves of eqs. (10)-(12) (:mod:`.kernels`) and eq. (12) for arrays."""
 
-from ckik_qp.linalg.dense import PINV_RCOND_SV, damped_pinv, damped_solve, prioritized_solve, uniform_scale
+from ckik_qp.linalg.dense import uniform_scale
 from ckik_qp.linalg.kernels import PINV_RCOND
 
-__all__ = ["PINV_RCOND", "PINV_RCOND_SV", "damped_pinv", "damped_solve", "prioritized_solve", "uniform_scale"]
+__all__ = ["PINV_RCOND", "uniform_scale"]

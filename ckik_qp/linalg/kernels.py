@@ -3,7 +3,7 @@
 Eq. (11)'s damped pseudoinverse solve on a subset of columns, eq. (10)'s
 prioritised solution, eq. (12)'s uniform scale, and the small symmetric solves
 they rest on. Matrices built in workspaces are flat row-major (``A[m i + k]``).
-The numpy forms for arrays are in :mod:`ckik_qp.linalg.dense`.
+Independent numpy forms are the test oracles (``tests/reference/linalg.py``).
 """
 
 from __future__ import annotations

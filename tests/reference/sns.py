@@ -270,5 +270,3 @@ def reference_step(problem: StepProblem, damping: float, saturation: str = "per_
     scales = TaskScales(first.scale, second.scale)
     info = SNSInfo(scales, first.saturated, second.saturated, clipped)
     return Step(qd, held=held, scale=first.scale, info={"sns": info})
-
-

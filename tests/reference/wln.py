@@ -12,9 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 
 from ckik_qp.ik.strategy import Step, StepProblem
-from ckik_qp.linalg import damped_solve, uniform_scale
+from ckik_qp.linalg import uniform_scale
 from ckik_qp.validation import BoolArray, FloatArray
 from solvers.wln import WLNInfo
+from tests.reference.linalg import damped_solve
 
 
 @dataclass(frozen=True)
@@ -143,5 +144,3 @@ def reference_step(
     used = np.where(at_limit, np.where(held, np.inf, 1.0), w)
     info = WLNInfo(used, increasing & ~at_limit, cost.value)
     return Step(qd * s, held=held, scale=s, info={"wln": info}), np.abs(cost.gradient)
-
-
