@@ -16,8 +16,7 @@ from collections.abc import Sequence
 from typing import NoReturn
 
 from ckik_qp.exceptions import CkikError
-
-from .commands import COMMANDS
+from experiments.commands import COMMANDS
 
 _NUMBER = re.compile(r"^-(\d+\.?\d*|\.\d+)([eE][-+]?\d+)?$|^-(inf|nan)$", re.IGNORECASE)
 

@@ -9,8 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from ckik_qp.ik.loop import IKResult, solve
-
-from .config import CaseFile, StrategySpec, load_case_file, strategy_specs
+from experiments.config.cases import CaseFile, StrategySpec, load_case_file, strategy_specs
 
 
 @dataclass(frozen=True)

@@ -25,8 +25,8 @@ from pathlib import Path
 import pytest
 
 from experiments.cli import main
-from experiments.sweep import run_sweep
-from experiments.sweep_config import load_sweep
+from experiments.config.sweep import load_sweep
+from experiments.sweeps.runner import run_sweep
 
 ROOT = Path(__file__).resolve().parents[1]
 START = "[29.0030, -1.0068, 1.3054, -1.3332, 2.0943, -1.5215]"

@@ -8,9 +8,9 @@ import numpy as np
 import pytest
 
 from ckik_qp import InvalidInput, Robot, paper
-from experiments.config import parse_case_file
+from experiments.config.cases import parse_case_file
+from experiments.config.yamlio import parse_yaml
 from experiments.runner import config_path
-from experiments.yamlio import parse_yaml
 
 GOOD = """
 robot: paper
@@ -39,7 +39,7 @@ def test_good_file_loads_with_yaml12_floats():
 
 
 def test_shipped_table3_config_loads():
-    from experiments.config import load_case_file
+    from experiments.config.cases import load_case_file
 
     cf = load_case_file(config_path("paper_table3.yaml"))
     assert [c.name for c in cf.cases] == ["#1", "#2"] and cf.settings.damping == 1e-6

@@ -26,11 +26,11 @@ import pandas as pd
 import pytest
 
 from experiments.cli import main
-from experiments.engine import Job, run_chunk
-from experiments.store import TIMING_COLUMNS, TrialRow, load_trials
-from experiments.sweep import ISOLATION_ATTEMPTS, run_sweep
-from experiments.sweep_config import parse_sweep
-from experiments.yamlio import parse_yaml
+from experiments.config.sweep import parse_sweep
+from experiments.config.yamlio import parse_yaml
+from experiments.sweeps.engine import Job, run_chunk
+from experiments.sweeps.runner import ISOLATION_ATTEMPTS, run_sweep
+from experiments.sweeps.store import TIMING_COLUMNS, TrialRow, load_trials
 
 ROOT = Path(__file__).resolve().parents[1]
 

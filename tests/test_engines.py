@@ -7,10 +7,10 @@ import dataclasses
 import pytest
 
 import solvers
-from experiments.engine import run_batch, run_chunk
-from experiments.sweep import plan
-from experiments.sweep_config import parse_sweep
-from experiments.yamlio import parse_yaml
+from experiments.config.sweep import parse_sweep
+from experiments.config.yamlio import parse_yaml
+from experiments.sweeps.engine import run_batch, run_chunk
+from experiments.sweeps.runner import plan
 
 CONFIG = """
 name: engines
@@ -49,7 +49,7 @@ def test_batch_engine_rows_equal_loop_engine_rows(extra):
 def test_a_batch_engine_exception_is_reported_never_rerun(monkeypatch):
     """An exception of the batch engine itself makes every trial of the chunk an error row naming it, with a
     warning; nothing is rerun on the loop engine."""
-    import experiments.engine as engine
+    import experiments.sweeps.engine as engine
 
     job = plan(parse_sweep(parse_yaml(CONFIG), "engines.yaml"), chunk_size=6)[0]
 

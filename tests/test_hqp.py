@@ -38,7 +38,7 @@ from ckik_qp.qp import QPBackend, QPStatus, RawResult
 from ckik_qp.qp import problem as qpmod
 from ckik_qp.qp.backends.daqp import DAQPBackend
 from ckik_qp.qp.backends.osqp import OSQPBackend
-from experiments.bench_qp import QPBenchRow, bench_hqp
+from experiments.bench.qp import QPBenchRow, bench_hqp
 from experiments.cli import main
 from solvers.hqp import HQP, keep_inside
 

@@ -16,14 +16,14 @@ from ckik_qp import forward, frames
 from ckik_qp.exceptions import InvalidInput
 from experiments.cli import main
 from experiments.commands import reproduce
-from experiments.config import parse_case_file
+from experiments.config.cases import parse_case_file
+from experiments.config.yamlio import load_yaml
 from experiments.plots import draw_manipulator, plot_errors, plot_poses, plot_trajectories, save
 from experiments.plots.case import KINDS, case_records, plot_case_overview
 from experiments.plots.errors import largest_rise_of
 from experiments.plots.style import new_figure, runs, slug
 from experiments.plots.trajectories import line_gid
 from experiments.runner import run_case_file
-from experiments.yamlio import load_yaml
 
 from .problems import ROBOTS, TABLE3, random_configurations
 
@@ -322,14 +322,14 @@ def sweep_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 @pytest.fixture(scope="module")
 def sweep_rows(sweep_dir: Path):
-    from experiments.store import load_sweeps, load_trials
+    from experiments.sweeps.store import load_sweeps, load_trials
 
     return load_trials(sweep_dir), load_sweeps(sweep_dir)
 
 
 def test_sweep_convergence_rates_and_wilson_bars(sweep_rows):
     from experiments.plots.sweep import plot_convergence, sweep_frame
-    from experiments.sweep_report import wilson_interval
+    from experiments.reports.sweep import wilson_interval
 
     df, sweeps = sweep_rows
     assert len(df) == 40

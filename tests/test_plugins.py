@@ -13,7 +13,7 @@ import solvers
 from ckik_qp import InvalidInput, UnknownName
 from ckik_qp.ik.registry import ENTRY_POINT_GROUP, StrategyRegistry, entry_point_names
 from experiments.cli import main
-from experiments.store import load_trials
+from experiments.sweeps.store import load_trials
 
 ROOT = Path(__file__).resolve().parent.parent
 PLUGIN_DIR = ROOT / "examples" / "custom_strategy"

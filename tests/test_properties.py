@@ -43,11 +43,11 @@ from ckik_qp import Robot, Segment, StepProblem, forward, forward_and_jacobian, 
 from ckik_qp.exceptions import CkikError
 from ckik_qp.model.kernels import log_so3_scalar
 from ckik_qp.model.rotations import exp_so3, log_so3
-from experiments.config import parse_case_file
+from experiments.config.cases import parse_case_file
+from experiments.config.sweep import parse_sweep
+from experiments.config.tracking import parse_tracking_file
+from experiments.config.yamlio import load_yaml, parse_yaml
 from experiments.runner import config_path
-from experiments.sweep_config import parse_sweep
-from experiments.tracking_config import parse_tracking_file
-from experiments.yamlio import load_yaml, parse_yaml
 
 from .jacobian_check import assert_jacobian_matches
 from .problems import DELICATE_THETAS, ROBOTS

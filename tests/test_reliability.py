@@ -61,11 +61,11 @@ from ckik_qp.ik.tracking import track
 from ckik_qp.model import paths
 from ckik_qp.qp import QPBackend, QPProblem, QPStatus, RawResult, create_backend
 from ckik_qp.qp import problem as qp_module
-from experiments import engine as engine_module
-from experiments.store import TIMING_COLUMNS, load_trials
-from experiments.sweep import run_sweep
-from experiments.sweep_config import parse_sweep
-from experiments.yamlio import parse_yaml
+from experiments.config.sweep import parse_sweep
+from experiments.config.yamlio import parse_yaml
+from experiments.sweeps import engine as engine_module
+from experiments.sweeps.runner import run_sweep
+from experiments.sweeps.store import TIMING_COLUMNS, load_trials
 
 from .problems import ROBOTS
 

@@ -10,8 +10,8 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ckik_qp import InvalidInput, Target, forward, paper, three_segment
-from experiments import samplers
-from experiments.samplers import fold, wrap_angle
+from experiments.sweeps import samplers
+from experiments.sweeps.samplers import fold, wrap_angle
 
 from .problems import TABLE3
 

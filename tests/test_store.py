@@ -16,7 +16,7 @@ import pandas as pd
 import pytest
 
 from ckik_qp import InvalidInput
-from experiments.store import COLUMNS, Store, TrialRow, load_sweeps, load_trials
+from experiments.sweeps.store import COLUMNS, Store, TrialRow, load_sweeps, load_trials
 
 #: The contract of docs/sweeps.md (the plot command reads these names).
 CONTRACT = [
@@ -168,7 +168,7 @@ WRITER = """
 import sys, time
 sys.path.insert(0, {root!r})
 from tests.test_store import make_row
-from experiments.store import Store
+from experiments.sweeps.store import Store
 store = Store({out!r})
 store.register_sweep("s", "fp", {{}}, [])
 for batch in range(10_000):

@@ -21,14 +21,14 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from ckik_qp import InvalidInput
-from experiments import engine as engine_module
 from experiments.cli import main
-from experiments.engine import Job, run_chunk
-from experiments.store import TIMING_COLUMNS, TrialRow, load_trials
-from experiments.sweep import plan, run_sweep, total_rows
-from experiments.sweep_config import parse_sweep
-from experiments.sweep_report import render, summarize, wilson_interval
-from experiments.yamlio import parse_yaml
+from experiments.config.sweep import parse_sweep
+from experiments.config.yamlio import parse_yaml
+from experiments.reports.sweep import render, summarize, wilson_interval
+from experiments.sweeps import engine as engine_module
+from experiments.sweeps.engine import Job, run_chunk
+from experiments.sweeps.runner import plan, run_sweep, total_rows
+from experiments.sweeps.store import TIMING_COLUMNS, TrialRow, load_trials
 
 ROOT = Path(__file__).resolve().parents[1]
 

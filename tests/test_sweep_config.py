@@ -6,9 +6,9 @@ import pytest
 
 from ckik_qp import InvalidInput
 from experiments.cli import main
+from experiments.config.sweep import load_sweep, parse_sweep
+from experiments.config.yamlio import parse_yaml
 from experiments.runner import config_path
-from experiments.sweep_config import load_sweep, parse_sweep
-from experiments.yamlio import parse_yaml
 
 GOOD = """
 name: small

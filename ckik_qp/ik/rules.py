@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit, jit_inline
 from ckik_qp.model.kernels import evaluate
 from ckik_qp.validation import BoolArray, FloatArray
 
@@ -226,7 +226,7 @@ def reflect_thetas(q: FloatArray, reflectable: Any) -> int:
     return count
 
 
-@jit
+@jit_inline
 def track_divergence(tr: Trials, b: int, e_p: float) -> None:
     """Update trial ``b``'s running minimum of ``eps_p`` and its largest rise above it.
 
@@ -239,7 +239,7 @@ def track_divergence(tr: Trials, b: int, e_p: float) -> None:
         tr.divergence[b] = e_p - tr.best_position_error[b]
 
 
-@jit
+@jit_inline
 def evaluate_trial(c: Constants, lim: Limits, tr: Trials, hist: History, sc: Scratch, b: int) -> int:
     """Trial ``b``'s model work at its configuration, and the stopping tests.
 
@@ -283,7 +283,7 @@ def evaluate_trial(c: Constants, lim: Limits, tr: Trials, hist: History, sc: Scr
     return RUNNING
 
 
-@jit
+@jit_inline
 def advance_trial(
     c: Constants,
     lim: Limits,

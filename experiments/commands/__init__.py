@@ -8,6 +8,6 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from . import bench, fk, plot, plot_sweep, reproduce, run, sweep, table, track
+from experiments.commands import bench, fk, plot, plot_sweep, reproduce, run, sweep, table, track
 
 COMMANDS: list[ModuleType] = [fk, run, reproduce, plot, sweep, table, plot_sweep, bench, track]

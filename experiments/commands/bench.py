@@ -4,10 +4,10 @@ Sections (``--section``, repeatable; default all):
 
 * ``latency``: per-iteration time of every strategy in the project's loop on the
   Table III cases, beside a straightforward numpy implementation written in
-  :mod:`experiments.bench_loop` (CRMRC, DRM, HQP through ``qpsolvers.solve_qp``
+  :mod:`experiments.bench.loop` (CRMRC, DRM, HQP through ``qpsolvers.solve_qp``
   with daqp), and the ratio;
 * ``reproduce``: the compute time of ``ckik reproduce`` after imports;
-* ``backends``: the HQP strategy per QP backend (:mod:`experiments.bench_qp`;
+* ``backends``: the HQP strategy per QP backend (:mod:`experiments.bench.qp`;
   ``--backend``, ``--casefile``, ``--max-iterations``, ``--regularization`` apply);
 * ``batch``: batched lockstep engine, microseconds per trial-iteration at several
   batch sizes (``--batch``);
@@ -27,8 +27,7 @@ import solvers
 from ckik_qp import validation as val
 from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
 from ckik_qp.qp import check_backend, installed_backends
-
-from ..bench_loop import (
+from experiments.bench.loop import (
     batch_rows,
     latency_rows,
     latency_table,
@@ -36,8 +35,8 @@ from ..bench_loop import (
     reproduce_compute,
     scaling_rows,
 )
-from ..bench_qp import TABLE3_CONFIG, bench_hqp, bench_table
-from .common import print_json
+from experiments.bench.qp import TABLE3_CONFIG, bench_hqp, bench_table
+from experiments.commands.common import print_json
 
 SECTIONS = ("latency", "reproduce", "backends", "batch", "scaling")
 

@@ -9,8 +9,7 @@ from typing import Any
 
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.robot import PRESETS, Robot
-
-from ..yamlio import load_yaml
+from experiments.config.yamlio import load_yaml
 
 
 def robot_argument(value: str) -> Robot:
@@ -49,7 +48,7 @@ def print_json(obj: Any) -> None:
 
 def settings_overrides(items: list[str]) -> dict[str, Any]:
     """``--set KEY=VALUE`` options as a mapping; values are read as YAML (``1e-3`` is a float)."""
-    from ..yamlio import parse_yaml
+    from experiments.config.yamlio import parse_yaml
 
     out: dict[str, Any] = {}
     for item in items:

@@ -8,8 +8,7 @@ import numpy as np
 
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.kinematics import forward
-
-from .common import print_json, robot_argument
+from experiments.commands.common import print_json, robot_argument
 
 
 def _number(text: str) -> float:

@@ -13,10 +13,9 @@ from dataclasses import replace
 from pathlib import Path
 
 from ckik_qp.exceptions import UnknownName
-
-from ..config import CaseFile, load_case_file
-from ..runner import RunRecord, run_case_file, with_strategies
-from .common import output_folder
+from experiments.commands.common import output_folder
+from experiments.config.cases import CaseFile, load_case_file
+from experiments.runner import RunRecord, run_case_file, with_strategies
 
 #: Figure kinds, as in :data:`experiments.plots.case.KINDS` (matplotlib is imported
 #: only when a figure is made, so that other sub-commands start fast).
@@ -79,8 +78,8 @@ def write_figures(
         kinds: Which figures (:data:`~experiments.plots.case.KINDS`).
         records: Runs of ``cf`` with traces; ``None`` runs the case file.
     """
-    from ..plots.case import KINDS, case_records, write_case_figures
-    from ..plots.style import check_format
+    from experiments.plots.case import KINDS, case_records, write_case_figures
+    from experiments.plots.style import check_format
 
     fmt = check_format(fmt)
     for k in kinds:
@@ -97,7 +96,7 @@ def write_figures(
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..plots.style import check_format
+    from experiments.plots.style import check_format
 
     fmt = check_format(args.format)
     cf = select_cases(with_strategies(load_case_file(args.casefile), args.strategy), args.case)

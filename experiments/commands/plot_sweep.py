@@ -1,6 +1,6 @@
 """``ckik plot-sweep DIR --out DIR2 [--by COLUMN] [--sweep NAME] [--format F] [--kind K]...``.
 
-Reads the rows of a sweep folder (:func:`experiments.store.load_trials`) and writes
+Reads the rows of a sweep folder (:func:`experiments.sweeps.store.load_trials`) and writes
 ``sweep.<fmt>`` (all four panels) and ``sweep-<kind>.<fmt>`` for the convergence
 rate with 95 % Wilson intervals, the CDF of iterations to converge, the final-error
 scatter and the outcomes (see :mod:`experiments.plots.sweep`); prints one path per line.
@@ -11,8 +11,7 @@ from __future__ import annotations
 import argparse
 
 from ckik_qp.exceptions import UnknownName
-
-from .common import output_folder
+from experiments.commands.common import output_folder
 
 #: As :data:`experiments.plots.sweep.SWEEP_KINDS` (matplotlib is imported only when plotting).
 SWEEP_KIND_NAMES: tuple[str, ...] = ("overview", "convergence", "iterations", "errors", "outcomes")
@@ -47,9 +46,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from ..plots.style import check_format
-    from ..plots.sweep import SWEEP_KINDS, default_by, sweep_frame, write_sweep_figures
-    from ..store import load_sweeps, load_trials
+    from experiments.plots.style import check_format
+    from experiments.plots.sweep import SWEEP_KINDS, default_by, sweep_frame, write_sweep_figures
+    from experiments.sweeps.store import load_sweeps, load_trials
 
     fmt = check_format(args.format)
     kinds = args.kind or SWEEP_KINDS

@@ -6,12 +6,11 @@ import argparse
 import sys
 
 import solvers
-
-from ..config import load_case_file
-from ..report import convergence_table
-from ..runner import config_path, run_case_file, with_strategies
-from .common import output_folder, print_json
-from .plot import write_figures
+from experiments.commands.common import output_folder, print_json
+from experiments.commands.plot import write_figures
+from experiments.config.cases import load_case_file
+from experiments.reports.tables import convergence_table
+from experiments.runner import config_path, run_case_file, with_strategies
 
 CONFIG = "paper_table3.yaml"
 

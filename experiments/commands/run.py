@@ -7,11 +7,10 @@ import argparse
 import solvers
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.qp import check_backend, installed_backends
-
-from ..config import load_case_file
-from ..report import convergence_table
-from ..runner import run_case_file, with_strategies
-from .common import print_json
+from experiments.commands.common import print_json
+from experiments.config.cases import load_case_file
+from experiments.reports.tables import convergence_table
+from experiments.runner import run_case_file, with_strategies
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

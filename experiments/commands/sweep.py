@@ -8,11 +8,10 @@ import sys
 from types import FrameType
 
 from ckik_qp.exceptions import InvalidInput
-
-from ..engine import ENGINES
-from ..store import Store
-from ..sweep import run_sweep
-from ..sweep_config import load_sweep
+from experiments.config.sweep import load_sweep
+from experiments.sweeps.engine import ENGINES
+from experiments.sweeps.runner import run_sweep
+from experiments.sweeps.store import Store
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import argparse
 
-from ..sweep_report import DEFAULT_DIVERGENCE_MM, FORMATS, sweep_table
+from experiments.reports.sweep import DEFAULT_DIVERGENCE_MM, FORMATS, sweep_table
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:

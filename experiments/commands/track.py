@@ -8,11 +8,10 @@ from pathlib import Path
 
 from ckik_qp.ik.tracking import track
 from ckik_qp.model.paths import Trajectory
-
-from ..config import strategy_specs
-from ..report import markdown_table
-from ..tracking_config import load_tracking_file
-from .common import output_folder, print_json, settings_overrides
+from experiments.commands.common import output_folder, print_json, settings_overrides
+from experiments.config.cases import strategy_specs
+from experiments.config.tracking import load_tracking_file
+from experiments.reports.tables import markdown_table
 
 COLUMNS = (
     ("path", "path"),
@@ -54,7 +53,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     tf = load_tracking_file(args.file, settings_overrides(args.set))
     if args.plot:
-        from ..plots.style import check_format
+        from experiments.plots.style import check_format
 
         check_format(args.format)
         output_folder(args.plot, "--plot")  # before the runs: a bad folder fails at once
@@ -72,8 +71,8 @@ def run(args: argparse.Namespace) -> int:
             records.append({"path": case.name, **res.record(), "strategy": spec.label})
             results.append((spec.label, res))
         if args.plot:
-            from ..plots.style import save, slug
-            from ..plots.tracking import plot_tracking
+            from experiments.plots.style import save, slug
+            from experiments.plots.tracking import plot_tracking
 
             fig = plot_tracking(case.name, results, tf.settings.dt, log=args.log).figure
             written.append(save(fig, Path(args.plot) / f"track-{slug(case.name)}.{args.format}", args.format))

@@ -8,11 +8,11 @@
 * :mod:`.style` — colours, labels, saving.
 """
 
-from .case import KINDS, CaseOverview, plot_case_overview, write_case_figures
-from .errors import ErrorPlot, ErrorSeries, Rise, largest_rise_of, plot_errors
-from .manipulator import ManipulatorDrawing, PosePlot, draw_manipulator, plot_poses
-from .style import FORMATS, save
-from .sweep import (
+from experiments.plots.case import KINDS, CaseOverview, plot_case_overview, write_case_figures
+from experiments.plots.errors import ErrorPlot, ErrorSeries, Rise, largest_rise_of, plot_errors
+from experiments.plots.manipulator import ManipulatorDrawing, PosePlot, draw_manipulator, plot_poses
+from experiments.plots.style import FORMATS, save
+from experiments.plots.sweep import (
     SweepFrame,
     plot_convergence,
     plot_final_errors,
@@ -22,7 +22,7 @@ from .sweep import (
     sweep_frame,
     write_sweep_figures,
 )
-from .trajectories import TrajectoryPlot, VariableSeries, plot_trajectories
+from experiments.plots.trajectories import TrajectoryPlot, VariableSeries, plot_trajectories
 
 __all__ = [
     "FORMATS",

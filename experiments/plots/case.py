@@ -21,13 +21,12 @@ from typing import Any
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.model.robot import Robot
-
-from ..config import Case
-from ..runner import RunRecord
-from .errors import ErrorPlot, plot_errors
-from .manipulator import PosePlot, plot_poses, pose_grid
-from .style import Container, new_figure, save, slug, strategy_colors
-from .trajectories import TrajectoryPlot, plot_trajectories
+from experiments.config.cases import Case
+from experiments.plots.errors import ErrorPlot, plot_errors
+from experiments.plots.manipulator import PosePlot, plot_poses, pose_grid
+from experiments.plots.style import Container, new_figure, save, slug, strategy_colors
+from experiments.plots.trajectories import TrajectoryPlot, plot_trajectories
+from experiments.runner import RunRecord
 
 #: The figure kinds :func:`write_case_figures` can write.
 KINDS: tuple[str, ...] = ("overview", "trajectories", "errors", "poses")

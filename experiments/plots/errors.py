@@ -33,9 +33,8 @@ from matplotlib.patches import Patch
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.validation import BoolArray, FloatArray
-
-from ..runner import RunRecord
-from .style import CLAMPED_COLOR, HELD_COLOR, LIMIT_COLOR, Container, new_figure, runs, strategy_colors
+from experiments.plots.style import CLAMPED_COLOR, HELD_COLOR, LIMIT_COLOR, Container, new_figure, runs, strategy_colors
+from experiments.runner import RunRecord
 
 
 class Rise(NamedTuple):

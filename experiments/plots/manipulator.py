@@ -27,9 +27,8 @@ from ckik_qp.model.kinematics import backbone, frames
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-
-from ..runner import RunRecord
-from .style import START_COLOR, TARGET_COLOR, Container, new_figure, strategy_colors
+from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, new_figure, strategy_colors
+from experiments.runner import RunRecord
 
 Role = Literal["start", "target", "final"]
 _PART_WIDTH = {"stem": 2.0, "segment": 3.5, "gripper": 2.5}

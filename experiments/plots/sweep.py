@@ -1,11 +1,11 @@
-"""Figures of a sweep (``ckik plot-sweep``), from the rows of :func:`experiments.store.load_trials`.
+"""Figures of a sweep (``ckik plot-sweep``), from the rows of :func:`experiments.sweeps.store.load_trials`.
 
 Rows are grouped by strategy label and, optionally, by one more column ``by``
 (a grid column such as ``damping``, any other column, or a strategy parameter or
 loop setting looked up in ``parameters`` / ``settings``):
 
 * **convergence rate** per strategy (and per value of ``by``): ``k / n`` with the
-  95 % Wilson score interval (:func:`experiments.sweep_report.wilson_interval`)
+  95 % Wilson score interval (:func:`experiments.reports.sweep.wilson_interval`)
   as error bars;
 * **iterations to converge**: the empirical CDF over *all* trials of a group,
   :math:`F(x) = \\#\\{\\text{converged with} \\le x \\text{ iterations}\\} / n`, so
@@ -36,10 +36,9 @@ from matplotlib.lines import Line2D
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.validation import BoolArray, FloatArray
-
-from ..store import FAILURES, SweepInfo, grid_column
-from ..sweep_report import wilson_interval
-from .style import LIMIT_COLOR, Container, new_figure, save, strategy_colors
+from experiments.plots.style import LIMIT_COLOR, Container, new_figure, save, strategy_colors
+from experiments.reports.sweep import wilson_interval
+from experiments.sweeps.store import FAILURES, SweepInfo, grid_column
 
 #: Outcomes of a trial, in drawing order.
 OUTCOMES: tuple[str, ...] = ("converged", *FAILURES)
@@ -127,7 +126,7 @@ def _sort_key(v: Any) -> tuple[int, Any]:
 
 
 def sweep_frame(df: pd.DataFrame, by: str | None = None, sweeps: Sequence[SweepInfo] = ()) -> SweepFrame:
-    """Prepare the rows of :func:`~experiments.store.load_trials` for plotting.
+    """Prepare the rows of :func:`~experiments.sweeps.store.load_trials` for plotting.
 
     Args:
         df: The rows.

@@ -15,8 +15,7 @@ import numpy as np
 
 from ckik_qp.ik.tracking import TrackingResult
 from ckik_qp.validation import FloatArray
-
-from .style import CLAMPED_COLOR, HELD_COLOR, Container, new_figure, runs, strategy_colors
+from experiments.plots.style import CLAMPED_COLOR, HELD_COLOR, Container, new_figure, runs, strategy_colors
 
 
 @dataclass(frozen=True)

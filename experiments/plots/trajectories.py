@@ -29,9 +29,7 @@ from matplotlib.lines import Line2D
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
-
-from ..runner import RunRecord
-from .style import (
+from experiments.plots.style import (
     CLAMPED_COLOR,
     HELD_COLOR,
     LIMIT_COLOR,
@@ -41,6 +39,7 @@ from .style import (
     strategy_colors,
     variable_label,
 )
+from experiments.runner import RunRecord
 
 
 @dataclass(frozen=True)

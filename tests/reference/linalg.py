@@ -89,5 +89,3 @@ def prioritized_solve(Jv: ArrayLike, Jw: ArrayLike, v: ArrayLike, w: ArrayLike, 
     # Rank cut-off of [Jw P]^+ measured against Jw (where P annihilates Jw, Jw P is noise).
     ref = float(np.sum(Jw * Jw)) if Jw.ndim == 2 else 0.0
     return np.asarray(q1 + damped_solve(Jw @ P, residual, damping, ref))
-
-

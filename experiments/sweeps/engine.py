@@ -26,10 +26,9 @@ from ckik_qp.ik.batch import solve_batch
 from ckik_qp.ik.loop import IKResult, solve
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.model.robot import Robot
-
-from .config import StrategySpec
-from .samplers import Pair
-from .store import TrialRow
+from experiments.config.cases import StrategySpec
+from experiments.sweeps.samplers import Pair
+from experiments.sweeps.store import TrialRow
 
 
 @dataclass(frozen=True)

@@ -44,9 +44,8 @@ from ckik_qp.ik.strategy import Strategy
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-
-from .schema import Real, StrictModel, known_keys, validate
-from .yamlio import load_yaml
+from experiments.config.schema import Real, StrictModel, known_keys, validate
+from experiments.config.yamlio import load_yaml
 
 
 class TargetSpec(StrictModel):

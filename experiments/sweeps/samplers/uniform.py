@@ -23,9 +23,8 @@ from pydantic import Field
 
 from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
-
-from ..schema import Real, StrictModel
-from .base import Pair, Sampler
+from experiments.config.schema import Real, StrictModel
+from experiments.sweeps.samplers.base import Pair, Sampler
 
 
 class UniformOptions(StrictModel):

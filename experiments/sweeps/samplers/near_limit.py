@@ -7,7 +7,7 @@ their limits (``side``: the lower, the upper, or either at random). The target
 configuration is the start plus a uniform offset in ``[-spread, spread]`` on every
 variable (``spread.length`` in mm for ``L0``, ``spread.angle`` in rad for every
 angle), reflected back into the limits for bounded variables
-(:func:`~experiments.samplers.base.fold`) and wrapped onto the circle for
+(:func:`~experiments.sweeps.samplers.base.fold`) and wrapped onto the circle for
 unbounded ones; the target pose is its forward kinematics. These are the
 situations of the paper's Table III: a start at a limit with a target a short way
 off, where clamping and dimension reduction behave differently.
@@ -31,9 +31,8 @@ from pydantic import Field
 
 from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
-
-from ..schema import Real, StrictModel
-from .base import Pair, Sampler, fold, wrap_angle
+from experiments.config.schema import Real, StrictModel
+from experiments.sweeps.samplers.base import Pair, Sampler, fold, wrap_angle
 
 
 class Spread(StrictModel):

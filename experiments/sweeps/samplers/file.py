@@ -39,11 +39,10 @@ from pydantic import Field
 
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.task import Target
-
-from ..config import TargetSpec, build_target
-from ..schema import Real, StrictModel, validate
-from ..yamlio import parse_yaml
-from .base import Pair, Sampler
+from experiments.config.cases import TargetSpec, build_target
+from experiments.config.schema import Real, StrictModel, validate
+from experiments.config.yamlio import parse_yaml
+from experiments.sweeps.samplers.base import Pair, Sampler
 
 
 class FileOptions(StrictModel):

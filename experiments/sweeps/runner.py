@@ -1,8 +1,8 @@
 """Running a sweep: every trial x grid point x strategy, resumable, in parallel.
 
-:func:`run_sweep` expands a :class:`~experiments.sweep_config.SweepConfig` into
+:func:`run_sweep` expands a :class:`~experiments.config.sweep.SweepConfig` into
 rows keyed ``"{sweep}/{trial}/{grid_point}/{label}"``, skips the keys the output
-folder's store already holds, groups the rest into :class:`~experiments.engine.Job`
+folder's store already holds, groups the rest into :class:`~experiments.sweeps.engine.Job`
 chunks (trials sharing one grid point and one strategy) and hands them to an
 executor:
 
@@ -42,12 +42,11 @@ from typing import Any
 from tqdm import tqdm
 
 from ckik_qp.exceptions import CkikError, InvalidInput
+from experiments.config.sweep import SweepConfig
+from experiments.sweeps.engine import Job, TrialInput, describe_exception, error_row, run_batch
+from experiments.sweeps.store import Store, TrialRow
 
-from .engine import Job, TrialInput, describe_exception, error_row, run_batch
-from .store import Store, TrialRow
-from .sweep_config import SweepConfig
-
-#: An engine runs one job and returns one row per trial (see :mod:`experiments.engine`).
+#: An engine runs one job and returns one row per trial (see :mod:`experiments.sweeps.engine`).
 Engine = Callable[[Job], list[TrialRow]]
 #: Largest default chunk (trials per job).
 MAX_DEFAULT_CHUNK = 25
@@ -223,7 +222,7 @@ class LocalPool(Executor):
         methods = multiprocessing.get_all_start_methods()
         self.context = multiprocessing.get_context("forkserver" if "forkserver" in methods else None)
         if "forkserver" in methods:
-            self.context.set_forkserver_preload(["experiments.engine"])
+            self.context.set_forkserver_preload(["experiments.sweeps.engine"])
 
     def _pool(self, workers: int) -> ProcessPoolExecutor:
         return ProcessPoolExecutor(
@@ -454,8 +453,8 @@ def run_sweep(
         scheduler: A Dask scheduler address or ``Client``; overrides ``workers``.
         quiet: No progress bar (it is also off when stderr is not a terminal).
         chunk_size: Trials per job (default :func:`default_chunk_size`).
-        engine: The function that runs a job (default :func:`~experiments.engine.run_batch`, the
-            batched lockstep engine; :func:`~experiments.engine.run_chunk` runs trials one by one).
+        engine: The function that runs a job (default :func:`~experiments.sweeps.engine.run_batch`, the
+            batched lockstep engine; :func:`~experiments.sweeps.engine.run_chunk` runs trials one by one).
 
     Returns:
         What was computed and skipped. ``KeyboardInterrupt`` propagates after

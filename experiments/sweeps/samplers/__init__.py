@@ -17,11 +17,10 @@ from typing import Any
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.model.robot import Robot
-
-from .base import Pair, Sampler, fold, trial_rng, wrap_angle
-from .file import FileSampler
-from .near_limit import NearLimitSampler
-from .uniform import UniformSampler
+from experiments.sweeps.samplers.base import Pair, Sampler, fold, trial_rng, wrap_angle
+from experiments.sweeps.samplers.file import FileSampler
+from experiments.sweeps.samplers.near_limit import NearLimitSampler
+from experiments.sweeps.samplers.uniform import UniformSampler
 
 #: kind -> sampler class.
 SAMPLERS: dict[str, type[Sampler]] = {cls.kind: cls for cls in (UniformSampler, NearLimitSampler, FileSampler)}

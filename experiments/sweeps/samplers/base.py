@@ -28,8 +28,7 @@ from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-
-from ..schema import StrictModel, validate
+from experiments.config.schema import StrictModel, validate
 
 
 @dataclass(frozen=True)
@@ -77,7 +76,7 @@ class Sampler(ABC):
     """Base class of the samplers; one subclass per file, registered by ``kind``.
 
     Subclasses set :attr:`kind`, :attr:`summary` and :attr:`Options` (a
-    :class:`~experiments.schema.StrictModel` of the keys of ``sampler:`` besides
+    :class:`~experiments.config.schema.StrictModel` of the keys of ``sampler:`` besides
     ``kind``), check the options against the robot in :meth:`check` and draw one
     pair in :meth:`draw`. The base class validates the options, derives every
     trial's generator and enforces :meth:`available`.

@@ -28,10 +28,9 @@ from ckik_qp.ik.loop import solve
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
 from ckik_qp.qp import check_backend, installed_backends
-
-from .config import CaseFile, load_case_file
-from .report import markdown_table
-from .runner import config_path
+from experiments.config.cases import CaseFile, load_case_file
+from experiments.reports.tables import markdown_table
+from experiments.runner import config_path
 
 TABLE3_CONFIG = "paper_table3.yaml"
 

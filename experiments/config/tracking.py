@@ -37,10 +37,9 @@ from ckik_qp.model.kinematics import forward
 from ckik_qp.model.paths import Trajectory
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import FloatArray
-
-from .config import StrategySpec, build_settings, strategy_specs
-from .schema import Real, StrictModel, validate
-from .yamlio import load_yaml
+from experiments.config.cases import StrategySpec, build_settings, strategy_specs
+from experiments.config.schema import Real, StrictModel, validate
+from experiments.config.yamlio import load_yaml
 
 
 class LinePath(StrictModel):

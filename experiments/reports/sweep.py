@@ -31,9 +31,8 @@ import numpy as np
 import pandas as pd
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
-
-from .report import markdown_table
-from .store import FAILURES, Store, SweepInfo, grid_column
+from experiments.reports.tables import markdown_table
+from experiments.sweeps.store import FAILURES, Store, SweepInfo, grid_column
 
 #: Two-sided 95 % standard normal quantile.
 Z95 = 1.959963984540054
@@ -111,7 +110,7 @@ def summarize(
     """One row per group with the statistics of the module docstring.
 
     Args:
-        df: Rows as from :func:`experiments.store.load_trials`.
+        df: Rows as from :func:`experiments.sweeps.store.load_trials`.
         by: Grouping columns (a column, a strategy parameter or a setting);
             default :func:`default_by`.
         divergence_mm: Threshold of ``diverged``, mm (> 0).

@@ -5,7 +5,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-from .runner import RunRecord
+from experiments.runner import RunRecord
 
 CONVERGENCE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("case", "case"),

@@ -276,7 +276,7 @@ def latency_rows(strategies: list[str], baseline_iterations: int = 2000, repeats
 
 def latency_table(rows: list[LatencyRow]) -> str:
     """Per-iteration latency with the ratio baseline / project."""
-    from .report import markdown_table
+    from experiments.reports.tables import markdown_table
 
     ours = {r.strategy: r.us_per_iteration for r in rows if r.path == "ckik"}
     base = {r.strategy: r.us_per_iteration for r in rows if r.path == "baseline"}
@@ -309,7 +309,7 @@ def scaling_rows(strategies: list[str], segments: list[int], batch: int, max_ite
 
 def pivot_table(rows: list[BatchRow], column: str) -> str:
     """Strategies as rows, ``batch`` or ``segments`` as columns, us per trial-iteration in the cells."""
-    from .report import markdown_table
+    from experiments.reports.tables import markdown_table
 
     keys = sorted({getattr(r, column) for r in rows})
     names = list(dict.fromkeys(r.strategy for r in rows))
@@ -327,8 +327,8 @@ def pivot_table(rows: list[BatchRow], column: str) -> str:
 
 def reproduce_compute() -> ReproduceRow:
     """Loop time of ``ckik reproduce``: Table III x every registered strategy."""
-    from .config import load_case_file
-    from .runner import config_path, run_case_file, with_strategies
+    from experiments.config.cases import load_case_file
+    from experiments.runner import config_path, run_case_file, with_strategies
 
     cf = with_strategies(load_case_file(config_path("paper_table3.yaml")), solvers.available())
     run_case_file(with_strategies(cf, solvers.available()), record_trace=False)  # warm: load compiled code

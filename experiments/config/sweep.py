@@ -42,13 +42,12 @@ from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.model.robot import Robot
-
-from . import samplers
-from .config import StrategySpec, build_settings, strategy_specs
-from .samplers import Sampler
-from .schema import StrictModel, validate
-from .store import COLUMNS, grid_column
-from .yamlio import load_yaml
+from experiments.config.cases import StrategySpec, build_settings, strategy_specs
+from experiments.config.schema import StrictModel, validate
+from experiments.config.yamlio import load_yaml
+from experiments.sweeps import samplers
+from experiments.sweeps.samplers import Sampler
+from experiments.sweeps.store import COLUMNS, grid_column
 
 GRID_SCOPES = ("settings", "strategy")
 #: Most trials of one sweep: the pairs are drawn up front (about 1 kB each), so more
@@ -88,7 +87,7 @@ class GridAxis:
 
     @property
     def column(self) -> str:
-        """Column of this key in :func:`experiments.store.load_trials`."""
+        """Column of this key in :func:`experiments.sweeps.store.load_trials`."""
         return grid_column(self.key)
 
 

@@ -1,0 +1,1 @@
+"""Benchmarks behind ``ckik bench``: loop latency, batched throughput, QP backends."""

@@ -1,0 +1,1 @@
+"""Configuration: YAML loading, validated schemas of case files, sweeps and tracking files."""

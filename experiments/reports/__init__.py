@@ -1,0 +1,1 @@
+"""Reports: convergence tables of case runs and sweeps (Wilson intervals, paired comparisons)."""
