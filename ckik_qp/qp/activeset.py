@@ -86,7 +86,7 @@ residual exceeds :data:`FEASIBILITY_RCOND` times
 Everything here is allocation-free: the kernels carve their scratch out of a
 float workspace of :func:`workspace_size` (or :func:`any_start_workspace_size`)
 entries; they run compiled with numba, as plain Python without it
-(:func:`ckik_qp.kernels.jit`). :func:`solve_bls` is the typed Python entry point.
+(:func:`ckik_qp.compiled.jit.jit`). :func:`solve_bls` is the typed Python entry point.
 """
 
 from __future__ import annotations
@@ -97,8 +97,8 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ckik_qp.exceptions import InvalidInput
 from ckik_qp.compiled.jit import jit, jit_inline
+from ckik_qp.exceptions import InvalidInput
 from ckik_qp.validation import FloatArray
 
 #: Status codes returned by the kernels (index into :data:`STATUS_TEXT`).
