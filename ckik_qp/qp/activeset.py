@@ -86,7 +86,7 @@ residual exceeds :data:`FEASIBILITY_RCOND` times
 Everything here is allocation-free: the kernels carve their scratch out of a
 float workspace of :func:`workspace_size` (or :func:`any_start_workspace_size`)
 entries; they run compiled with numba, as plain Python without it
-(:func:`ckik_qp.compiled.jit.jit`). :func:`solve_bls` is the typed Python entry point.
+(:func:`ckik_qp.kernels.jit`). :func:`solve_bls` is the typed Python entry point.
 """
 
 from __future__ import annotations
@@ -228,6 +228,583 @@ def _pivoted_householder_qr(
     return p
 
 
+# --------------------------------------------------------------------------- the steps of bls_solve
+@jit_inline
+def _workspace_views(ws: FloatArray, n: int, m: int, k: int) -> tuple[FloatArray, ...]:
+    """Carve the scratch arrays of :func:`bls_solve` out of ``ws`` (:func:`workspace_size` entries).
+
+    Args:
+        ws: The float workspace, at least :func:`workspace_size` ``(n, m, k)`` entries.
+        n: Variables.
+        m: Equalities.
+        k: Rows of ``M``.
+
+    Returns:
+        Views, in workspace order: ``g, d, fidx, t, z, yv, scl`` (``n`` entries each, ``t`` has ``k + n``),
+        ``perm2, rdiag2`` (``n``), ``Q`` (``n x n``), ``C`` (``(k + n) x n``), ``AT`` (``n x m``),
+        ``rdiag, beta, perm, mu, ee`` (``m`` each) and ``res`` (``k``).
+    """
+    o = 0
+    g = ws[o : o + n]  # the gradient g(x)
+    o += n
+    d = ws[o : o + n]  # the step
+    o += n
+    fidx = ws[o : o + n]  # global indices of the free variables (stored as floats)
+    o += n
+    t = ws[o : o + k + n]  # right-hand side of the least-squares subproblem
+    o += k + n
+    z = ws[o : o + n]  # its solution (and its reflectors' scales during the QR)
+    o += n
+    yv = ws[o : o + n]  # its solution in pivoted order
+    o += n
+    scl = ws[o : o + n]  # rounding scales of the reduced gradient
+    o += n
+    perm2 = ws[o : o + n]
+    o += n
+    rdiag2 = ws[o : o + n]
+    o += n
+    Q = ws[o : o + n * n].reshape(n, n)  # the orthogonal factor of A_F^T: Q = [Y, Z]
+    o += n * n
+    C = ws[o : o + (k + n) * n].reshape(k + n, n)  # the least-squares matrix, Householder vectors and R
+    o += (k + n) * n
+    AT = ws[o : o + n * m].reshape(n, m)  # A_F^T, Householder vectors below the diagonal, R above
+    o += n * m
+    rdiag = ws[o : o + m]
+    o += m
+    beta = ws[o : o + m]
+    o += m
+    perm = ws[o : o + m]
+    o += m
+    mu = ws[o : o + m]  # the equality multipliers
+    o += m
+    ee = ws[o : o + m]
+    o += m
+    res = ws[o : o + k]  # the residual M x - r
+    return g, d, fidx, t, z, yv, scl, perm2, rdiag2, Q, C, AT, rdiag, beta, perm, mu, ee, res
+
+
+@jit_inline
+def _prepare_start(lb: FloatArray, ub: FloatArray, x: FloatArray, state: FloatArray, n: int, m: int) -> bool:
+    """Make the start feasible for the box and the warm working set consistent with it.
+
+    Per variable ``i``, in order: a non-finite :math:`x_i` becomes 0, then
+    :math:`x_i \\leftarrow \\min(\\max(x_i, l_i), u_i)`. A working-set entry on an
+    infinite bound is dropped. Without equalities (``m = 0``) a variable in the
+    working set is moved onto its bound (any point of the box is feasible); with
+    equalities the entry is kept only if :math:`x_i` is already exactly on that
+    bound (moving it would break :math:`A x = b`). ``state`` ends as exactly
+    ``-1.0``, ``0.0`` or ``1.0``.
+
+    Args:
+        lb: ``(n,)`` lower bounds.
+        ub: ``(n,)`` upper bounds.
+        x: ``(n,)`` the start, made feasible in place.
+        state: ``(n,)`` the warm working set, made consistent in place.
+        n: Variables.
+        m: Equalities.
+
+    Returns:
+        ``False`` at the first variable with an empty box (:math:`l_i \\le u_i`
+        fails, NaN included; the variables before it are already processed),
+        else ``True``.
+    """
+    for i in range(n):
+        if not lb[i] <= ub[i]:
+            return False
+        s = state[i]
+        if (s < 0.0 and not lb[i] > -math.inf) or (s > 0.0 and not ub[i] < math.inf):
+            s = 0.0  # no such bound
+        xi = x[i]
+        if not math.isfinite(xi):
+            xi = 0.0
+        xi = min(max(xi, lb[i]), ub[i])
+        if m == 0:
+            if s < 0.0:
+                xi = lb[i]
+            elif s > 0.0:
+                xi = ub[i]
+        elif (s < 0.0 and xi != lb[i]) or (s > 0.0 and xi != ub[i]):
+            s = 0.0
+        x[i] = xi
+        state[i] = -1.0 if s < 0.0 else (1.0 if s > 0.0 else 0.0)
+    return True
+
+
+@jit_inline
+def _largest_row_norm(A: FloatArray, n: int) -> float:
+    """The scale of the equalities, :math:`\\max_a \\|A_{a,:}\\|_2` (0 without equalities).
+
+    Args:
+        A: ``(m, n)`` equality matrix.
+        n: Its columns used.
+    """
+    ascale = 0.0
+    for a in range(A.shape[0]):
+        s2 = 0.0
+        for j in range(n):
+            s2 += A[a, j] * A[a, j]
+        ascale = max(ascale, math.sqrt(s2))
+    return ascale
+
+
+@jit_inline
+def _free_set(state: FloatArray, n: int, fidx: FloatArray) -> int:
+    """The free set :math:`F = \\{i : \\mathrm{state}_i = 0\\}`, in increasing order.
+
+    Args:
+        state: ``(n,)`` working set.
+        n: Variables.
+        fidx: Receives the indices of ``F`` (as floats) in its first ``|F|`` entries.
+
+    Returns:
+        ``nf = |F|``.
+    """
+    nf = 0
+    for i in range(n):
+        if state[i] == 0.0:
+            fidx[nf] = i
+            nf += 1
+    return nf
+
+
+@jit_inline
+def _null_space_of_equalities(
+    A: FloatArray,
+    fidx: FloatArray,
+    nf: int,
+    rank_tol: float,
+    AT: FloatArray,
+    Q: FloatArray,
+    perm: FloatArray,
+    rdiag: FloatArray,
+    beta: FloatArray,
+    t: FloatArray,
+) -> int:
+    """Step 1: the rank of :math:`A_F` and an orthonormal basis of its null space.
+
+    The pivoted Householder QR :math:`A_F^T \\Pi = Q \\begin{bmatrix} R \\\\ 0 \\end{bmatrix}`
+    (``nf x m``, :func:`_pivoted_householder_qr`) stops at the first pivot with
+    remaining column norm :math:`\\le` ``rank_tol``, which gives the rank ``p``.
+    The explicit :math:`Q = H_0 H_1 \\cdots H_{p-1}` (``nf x nf``, accumulated from
+    the right, :math:`H_c = I - \\beta_c v_c v_c^T`) splits into
+    :math:`Y = Q_{:, :p}`, a basis of the range of :math:`A_F^T`, and
+    :math:`Z = Q_{:, p:}`, with :math:`A_F Z = 0` and :math:`Z^T Z = I`.
+
+    Args:
+        A: ``(m, n)`` equality matrix.
+        fidx: Indices of the free variables (first ``nf`` entries).
+        nf: ``|F|``.
+        rank_tol: Pivot threshold, :data:`RANK_RCOND` times the largest row norm of ``A``.
+        AT: ``(n, m)`` receives :math:`A_F^T`, then its factorisation (``R`` above the
+            diagonal, the Householder vectors from the diagonal down).
+        Q: ``(n, n)`` receives ``Q`` in its leading ``nf x nf`` block.
+        perm: ``(m,)`` receives the column order :math:`\\Pi` (as floats).
+        rdiag: ``(m,)`` receives :math:`R_{cc}`.
+        beta: ``(m,)`` receives the reflectors' scales :math:`\\beta_c`.
+        t: Unused scratch of the QR (not applied to).
+
+    Returns:
+        The rank ``p`` of :math:`A_F`; ``Z`` has ``nf - p`` columns.
+    """
+    m = A.shape[0]
+    for j in range(nf):
+        i = int(fidx[j])
+        for a in range(m):
+            AT[j, a] = A[a, i]
+    p = _pivoted_householder_qr(AT, nf, m, rank_tol, perm, rdiag, beta, t, False)
+    for j in range(nf):
+        for c in range(nf):
+            Q[j, c] = 0.0
+        Q[j, j] = 1.0
+    for c in range(p - 1, -1, -1):
+        for col in range(nf):
+            s2 = 0.0
+            for j in range(c, nf):
+                s2 += AT[j, c] * Q[j, col]
+            s2 *= beta[c]
+            for j in range(c, nf):
+                Q[j, col] -= s2 * AT[j, c]
+    return p
+
+
+@jit_inline
+def _least_squares_system(
+    M: FloatArray,
+    res: FloatArray,
+    rho: float,
+    w: FloatArray,
+    x: FloatArray,
+    fidx: FloatArray,
+    nf: int,
+    Q: FloatArray,
+    p: int,
+    nz: int,
+    C: FloatArray,
+    t: FloatArray,
+) -> int:
+    """Step 2a: the least-squares form :math:`\\min_z \\|C z - t\\|` of the subproblem on the face.
+
+    .. math::
+
+        C = \\begin{bmatrix} M_F Z \\\\ \\sqrt{\\rho W_F} \\, Z \\end{bmatrix}, \\qquad
+        t = -\\begin{bmatrix} M x - r \\\\ \\sqrt{\\rho W_F} \\, x_F \\end{bmatrix},
+
+    so that :math:`C^T C = Z^T H_{FF} Z` and :math:`C^T t = -Z^T g_F(x)`; the
+    lower block is left out when :math:`\\rho = 0`.
+
+    Args:
+        M: ``(k, n)`` task matrix.
+        res: ``(k,)`` the residual :math:`M x - r`.
+        rho: Tikhonov weight.
+        w: ``(n,)`` weights.
+        x: ``(n,)`` the iterate.
+        fidx: Indices of the free variables (first ``nf`` entries).
+        nf: ``|F|``.
+        Q: ``Q`` of :func:`_null_space_of_equalities`; ``Z`` is its columns ``p .. p + nz - 1``.
+        p: Rank of :math:`A_F`.
+        nz: Columns of ``Z`` (``nf - p > 0``).
+        C: Receives ``C`` in its leading ``rows x nz`` block.
+        t: Receives ``t`` in its first ``rows`` entries.
+
+    Returns:
+        ``rows``: ``k + nf`` if :math:`\\rho \\ne 0`, else ``k``.
+    """
+    k = M.shape[0]
+    rows = k + (nf if rho != 0.0 else 0)
+    for a in range(k):
+        for c in range(nz):
+            s2 = 0.0
+            for j in range(nf):
+                s2 += M[a, int(fidx[j])] * Q[j, p + c]
+            C[a, c] = s2
+        t[a] = -res[a]
+    if rho != 0.0:
+        for j in range(nf):
+            sw = math.sqrt(rho * w[int(fidx[j])])
+            for c in range(nz):
+                C[k + j, c] = sw * Q[j, p + c]
+            t[k + j] = -sw * x[int(fidx[j])]
+    return rows
+
+
+@jit_inline
+def _least_squares_solve(
+    C: FloatArray,
+    t: FloatArray,
+    rows: int,
+    nz: int,
+    perm2: FloatArray,
+    rdiag2: FloatArray,
+    z: FloatArray,
+    yv: FloatArray,
+) -> None:
+    """Step 2b: a minimiser ``z`` of :math:`\\|C z - t\\|` by pivoted Householder QR.
+
+    With :math:`C \\Pi = Q_C \\begin{bmatrix} R & S \\\\ 0 & 0 \\end{bmatrix}`, ``R``
+    of rank :math:`p_2` (pivots :math:`\\le` :data:`QR_RCOND` :math:`\\max_c \\|C_{:,c}\\|_2`
+    count as zero), ``z`` solves :math:`R y = (Q_C^T t)_{:p_2}` by back
+    substitution, with :math:`z = \\Pi [y; 0]`: the components of dependent
+    columns (directions of zero curvature) are 0, still a least-squares minimiser.
+
+    Args:
+        C: ``(rows, nz)`` leading block, overwritten by its factorisation.
+        t: ``rows`` entries, overwritten by :math:`Q_C^T t`.
+        rows: Rows of ``C``.
+        nz: Columns of ``C``.
+        perm2: Receives :math:`\\Pi` (as floats).
+        rdiag2: Receives :math:`R_{cc}`.
+        z: Receives ``z`` (``nz`` entries; holds the reflectors' scales until the back substitution is done).
+        yv: Receives ``y``.
+    """
+    cmax = 0.0
+    for c in range(nz):
+        s2 = 0.0
+        for a in range(rows):
+            s2 += C[a, c] * C[a, c]
+        cmax = max(cmax, s2)
+    qr_tol = QR_RCOND * math.sqrt(cmax)
+    p2 = _pivoted_householder_qr(C, rows, nz, qr_tol, perm2, rdiag2, z, t, True)
+    for c in range(p2 - 1, -1, -1):
+        s2 = t[c]
+        for c2 in range(c + 1, p2):
+            s2 -= C[c, c2] * yv[c2]
+        yv[c] = s2 / rdiag2[c]
+    for c in range(nz):
+        z[c] = 0.0
+    for c in range(p2):
+        z[int(perm2[c])] = yv[c]
+
+
+@jit_inline
+def _null_space_step(Q: FloatArray, p: int, nz: int, z: FloatArray, fidx: FloatArray, nf: int, d: FloatArray) -> bool:
+    """Step 2c: the step on the free variables, :math:`d_F = Z z`.
+
+    Args:
+        Q: ``Q`` of :func:`_null_space_of_equalities` (``Z = Q[:nf, p:p + nz]``).
+        p: Rank of :math:`A_F`.
+        nz: Columns of ``Z``.
+        z: ``(nz,)`` the subproblem's solution.
+        fidx: Indices of the free variables (first ``nf`` entries).
+        nf: ``|F|``.
+        d: ``(n,)`` receives :math:`d_F` (the fixed entries are left as they are).
+
+    Returns:
+        ``False`` at the first non-finite component (the entries before it are written), else ``True``.
+    """
+    for j in range(nf):
+        s2 = 0.0
+        for c in range(nz):
+            s2 += Q[j, p + c] * z[c]
+        if not math.isfinite(s2):
+            return False
+        d[int(fidx[j])] = s2
+    return True
+
+
+@jit_inline
+def _ratio_test(
+    fidx: FloatArray, nf: int, d: FloatArray, x: FloatArray, lb: FloatArray, ub: FloatArray
+) -> tuple[float, int, float, float]:
+    """Step 3: the longest feasible step :math:`\\alpha \\le 1` along ``d`` and the bound that blocks it.
+
+    .. math::
+
+        \\alpha = \\min\\Big(1, \\min_{i \\in F, \\, d_i < 0, \\, l_i > -\\infty} \\frac{l_i - x_i}{d_i},
+        \\min_{i \\in F, \\, d_i > 0, \\, u_i < \\infty} \\frac{u_i - x_i}{d_i}\\Big),
+
+    over the components with :math:`|d_i| >` :data:`STEP_RCOND` :math:`\\max_{j \\in F} |d_j|`
+    only (smaller ones are rounding noise of the step). Ties go to the lowest index.
+
+    Args:
+        fidx: Indices of the free variables (first ``nf`` entries).
+        nf: ``|F|``.
+        d: ``(n,)`` the step.
+        x: ``(n,)`` the iterate.
+        lb: ``(n,)`` lower bounds.
+        ub: ``(n,)`` upper bounds.
+
+    Returns:
+        ``(alpha, block, side, dmax)``: the step length, the blocking variable
+        (``-1`` if none, then :math:`\\alpha = 1`), its bound (``-1.0`` lower,
+        ``1.0`` upper, ``0.0`` none) and :math:`\\max_{j \\in F} |d_j|`.
+    """
+    step = 1.0
+    block = -1
+    side = 0.0
+    dmax = 0.0
+    for j in range(nf):
+        dmax = max(dmax, abs(d[int(fidx[j])]))
+    dtol = STEP_RCOND * dmax
+    for j in range(nf):
+        i = int(fidx[j])
+        di = d[i]
+        if abs(di) <= dtol:
+            continue
+        if di < 0.0 and lb[i] > -math.inf:
+            a2 = (lb[i] - x[i]) / di
+            if a2 < step:
+                step = a2
+                block = i
+                side = -1.0
+        elif di > 0.0 and ub[i] < math.inf:
+            a2 = (ub[i] - x[i]) / di
+            if a2 < step:
+                step = a2
+                block = i
+                side = 1.0
+    return step, block, side, dmax
+
+
+@jit_inline
+def _take_step(
+    fidx: FloatArray, nf: int, step: float, d: FloatArray, x: FloatArray, lb: FloatArray, ub: FloatArray
+) -> None:
+    """Step 3, the move: :math:`x_F \\leftarrow \\min(\\max(x_F + \\alpha d_F, l_F), u_F)`.
+
+    The clip only removes rounding: :math:`\\alpha` is feasible.
+
+    Args:
+        fidx: Indices of the free variables (first ``nf`` entries).
+        nf: ``|F|``.
+        step: :math:`\\alpha`.
+        d: ``(n,)`` the step.
+        x: ``(n,)`` the iterate, moved in place.
+        lb: ``(n,)`` lower bounds.
+        ub: ``(n,)`` upper bounds.
+    """
+    for j in range(nf):
+        i = int(fidx[j])
+        x[i] = min(max(x[i] + step * d[i], lb[i]), ub[i])
+
+
+@jit_inline
+def _add_bound(i: int, side: float, x: FloatArray, state: FloatArray, lb: FloatArray, ub: FloatArray) -> None:
+    """Step 3, the blocking bound joins the working set: :math:`x_i` is set exactly on it, ``state[i] = side``.
+
+    Args:
+        i: The blocking variable.
+        side: ``-1.0`` for its lower, ``1.0`` for its upper bound.
+        x: ``(n,)`` the iterate.
+        state: ``(n,)`` the working set.
+        lb: ``(n,)`` lower bounds.
+        ub: ``(n,)`` upper bounds.
+    """
+    x[i] = lb[i] if side < 0.0 else ub[i]
+    state[i] = side
+
+
+@jit_inline
+def _equality_multipliers(
+    Q: FloatArray,
+    AT: FloatArray,
+    rdiag: FloatArray,
+    perm: FloatArray,
+    g: FloatArray,
+    fidx: FloatArray,
+    nf: int,
+    p: int,
+    ee: FloatArray,
+    mu: FloatArray,
+) -> None:
+    """Step 4a: the equality multipliers :math:`\\mu` at a face minimiser, from :math:`A_F^T \\mu = -g_F`.
+
+    Through the QR of :func:`_null_space_of_equalities`: with :math:`Y = Q_{:, :p}`,
+
+    .. math::
+
+        R_{:p, :p} \\, (\\Pi^T \\mu)_{:p} = -Y^T g_F, \\qquad (\\Pi^T \\mu)_{p:} = 0,
+
+    solved by back substitution (``R`` is ``rdiag`` on the diagonal and ``AT``
+    above it); the multipliers of dependent rows are 0.
+
+    Args:
+        Q: ``Q`` of :func:`_null_space_of_equalities`.
+        AT: The factorisation of :math:`A_F^T`.
+        rdiag: :math:`R_{cc}`.
+        perm: The column order :math:`\\Pi`.
+        g: ``(n,)`` the gradient at the iterate.
+        fidx: Indices of the free variables (first ``nf`` entries).
+        nf: ``|F|``.
+        p: Rank of :math:`A_F`.
+        ee: ``(m,)`` scratch.
+        mu: ``(m,)`` receives :math:`\\mu`.
+    """
+    for a in range(mu.shape[0]):
+        mu[a] = 0.0
+    if p > 0:
+        for c in range(p):
+            s2 = 0.0
+            for j in range(nf):
+                s2 -= Q[j, c] * g[int(fidx[j])]
+            ee[c] = s2
+        for c in range(p - 1, -1, -1):
+            s2 = ee[c]
+            for c2 in range(c + 1, p):
+                s2 -= AT[c, c2] * ee[c2]
+            ee[c] = s2 / rdiag[c]
+        for c in range(p):
+            mu[int(perm[c])] = ee[c]
+
+
+@jit_inline
+def _rounding_scale(M: FloatArray, r: FloatArray, rho: float, w: FloatArray, x: FloatArray, scl: FloatArray) -> None:
+    """Step 4b: the rounding scale of the gradient, entry by entry.
+
+    .. math::
+
+        s_i = \\rho w_i |x_i| + \\sum_a |M_{ai}| \\Big(|r_a| + \\sum_j |M_{aj} x_j|\\Big),
+
+    the size of the terms whose rounding errors :math:`g_i` carries.
+
+    Args:
+        M: ``(k, n)`` task matrix.
+        r: ``(k,)`` target.
+        rho: Tikhonov weight.
+        w: ``(n,)`` weights.
+        x: ``(n,)`` the iterate.
+        scl: ``(n,)`` receives ``s``.
+    """
+    k, n = M.shape
+    for i in range(n):
+        scl[i] = rho * w[i] * abs(x[i])
+    for a in range(k):
+        s2 = abs(r[a])
+        for j in range(n):
+            s2 += abs(M[a, j] * x[j])
+        for i in range(n):
+            scl[i] += abs(M[a, i]) * s2
+
+
+@jit_inline
+def _reduced_gradient(g: FloatArray, A: FloatArray, mu: FloatArray, n: int, mult: FloatArray) -> None:
+    """Step 4c: the certificate: ``mult = [mu, z]`` with the reduced gradient :math:`z = g + A^T \\mu`.
+
+    :math:`z_F` vanishes (to rounding) at a face minimiser; :math:`z_i` on the
+    working set is the multiplier of bound ``i``.
+
+    Args:
+        g: ``(n,)`` the gradient at the iterate.
+        A: ``(m, n)`` equality matrix.
+        mu: ``(m,)`` equality multipliers.
+        n: Variables.
+        mult: ``(m + n,)`` receives :math:`z` in its entries ``m ..`` and then :math:`\\mu` in its first ``m``.
+    """
+    m = A.shape[0]
+    for i in range(n):
+        s2 = g[i]
+        for a in range(m):
+            s2 += A[a, i] * mu[a]
+        mult[m + i] = s2
+    for a in range(m):
+        mult[a] = mu[a]
+
+
+@jit_inline
+def _bound_to_release(
+    state: FloatArray, A: FloatArray, mu: FloatArray, z: FloatArray, scl: FloatArray, exempt: int, n: int
+) -> int:
+    """Step 4d: the KKT test, and the bound to leave the working set if it fails.
+
+    The signed multiplier of a bound in the working set is :math:`\\nu_i = z_i`
+    at a lower and :math:`\\nu_i = -z_i` at an upper bound; KKT asks
+    :math:`\\nu_i \\ge 0`. Bound ``i`` violates it when
+
+    .. math::
+
+        \\nu_i < -\\mathrm{RELEASE\\_RCOND} \\Big(s_i + \\sum_a |A_{ai} \\mu_a|\\Big),
+
+    the right-hand side being the rounding scale of :math:`z_i`; of those the
+    one with the most negative :math:`\\nu_i` is released (ties to the lowest
+    index; N&W Thm. 16.5: the next step then moves it inward). Bound ``exempt``
+    is not a candidate.
+
+    Args:
+        state: ``(n,)`` working set.
+        A: ``(m, n)`` equality matrix.
+        mu: ``(m,)`` equality multipliers.
+        z: ``(n,)`` the reduced gradient.
+        scl: ``(n,)`` the rounding scale of the gradient (:func:`_rounding_scale`).
+        exempt: A variable not to release (``-1`` for none).
+        n: Variables.
+
+    Returns:
+        The variable to release, or ``-1`` if KKT holds: the iterate is optimal.
+    """
+    m = A.shape[0]
+    worst = 0.0
+    release = -1
+    for i in range(n):
+        if state[i] != 0.0 and i != exempt:
+            s3 = scl[i]
+            for a in range(m):
+                s3 += abs(A[a, i] * mu[a])
+            nu = z[i] if state[i] < 0.0 else -z[i]
+            if nu < -RELEASE_RCOND * s3 and nu < worst:
+                worst = nu
+                release = i
+    return release
+
+
 @jit
 def bls_solve(
     M: FloatArray,
@@ -245,6 +822,20 @@ def bls_solve(
     ws: FloatArray,
 ) -> tuple[int, int]:
     """Solve the bounded least-squares problem from a feasible start (see the module docstring).
+
+    One iteration (the numbered steps of the module docstring): the free set
+    (:func:`_free_set`); 1. the null space ``Z`` of :math:`A_F`
+    (:func:`_null_space_of_equalities`); 2. the step ``d`` of the
+    equality-constrained subproblem (:func:`_least_squares_system`,
+    :func:`_least_squares_solve`, :func:`_null_space_step`); 3. the ratio
+    test (:func:`_ratio_test`), the move (:func:`_take_step`) and, if a bound
+    blocks, adding it to the working set (:func:`_add_bound`); else 4. the
+    multipliers (:func:`_equality_multipliers`, :func:`_reduced_gradient`) and
+    the KKT test (:func:`_bound_to_release`): solved, or one bound released.
+
+    A released bound that blocks the very next step at once (:math:`\\alpha = 0`:
+    a degenerate vertex) is *exempt* from release until the iterate moves, so
+    the method does not cycle between releasing and re-adding it.
 
     Args:
         M: ``(k, n)`` task matrix.
@@ -273,74 +864,12 @@ def bls_solve(
     m = A.shape[0]
     if ws.shape[0] < workspace_size(n, m, k) or mult.shape[0] < m + n:
         return WORKSPACE_TOO_SMALL, 0
-    o = 0
-    g = ws[o : o + n]
-    o += n
-    d = ws[o : o + n]
-    o += n
-    fidx = ws[o : o + n]  # global indices of the free variables (stored as floats)
-    o += n
-    t = ws[o : o + k + n]
-    o += k + n
-    z = ws[o : o + n]
-    o += n
-    yv = ws[o : o + n]
-    o += n
-    scl = ws[o : o + n]
-    o += n
-    perm2 = ws[o : o + n]
-    o += n
-    rdiag2 = ws[o : o + n]
-    o += n
-    Q = ws[o : o + n * n].reshape(n, n)
-    o += n * n
-    C = ws[o : o + (k + n) * n].reshape(k + n, n)  # the least-squares matrix, Householder vectors and R
-    o += (k + n) * n
-    AT = ws[o : o + n * m].reshape(n, m)  # A_F^T, Householder vectors below the diagonal, R above
-    o += n * m
-    rdiag = ws[o : o + m]
-    o += m
-    beta = ws[o : o + m]
-    o += m
-    perm = ws[o : o + m]
-    o += m
-    mu = ws[o : o + m]
-    o += m
-    ee = ws[o : o + m]
-    o += m
-    res = ws[o : o + k]
-
-    # Start: clip, apply / check the warm working set.
-    for i in range(n):
-        if not lb[i] <= ub[i]:
-            return INFEASIBLE, 0
-        s = state[i]
-        if (s < 0.0 and not lb[i] > -math.inf) or (s > 0.0 and not ub[i] < math.inf):
-            s = 0.0  # no such bound
-        xi = x[i]
-        if not math.isfinite(xi):
-            xi = 0.0
-        xi = min(max(xi, lb[i]), ub[i])
-        if m == 0:
-            if s < 0.0:
-                xi = lb[i]
-            elif s > 0.0:
-                xi = ub[i]
-        elif (s < 0.0 and xi != lb[i]) or (s > 0.0 and xi != ub[i]):
-            s = 0.0
-        x[i] = xi
-        state[i] = -1.0 if s < 0.0 else (1.0 if s > 0.0 else 0.0)
-    ascale = 0.0
-    for a in range(m):
-        s2 = 0.0
-        for j in range(n):
-            s2 += A[a, j] * A[a, j]
-        ascale = max(ascale, math.sqrt(s2))
-    rank_tol = RANK_RCOND * ascale
-    for a in range(m):
-        mult[a] = 0.0
-    for i in range(n):
-        mult[m + i] = 0.0
+    g, d, fidx, t, z, yv, scl, perm2, rdiag2, Q, C, AT, rdiag, beta, perm, mu, ee, res = _workspace_views(ws, n, m, k)
+    if not _prepare_start(lb, ub, x, state, n, m):
+        return INFEASIBLE, 0
+    rank_tol = RANK_RCOND * _largest_row_norm(A, n)
+    for i in range(m + n):
+        mult[i] = 0.0
 
     it = 0
     released = -1  # the bound released by the last multiplier check
@@ -349,157 +878,38 @@ def bls_solve(
         if it >= max_iter:
             return MAX_ITERATIONS, it
         it += 1
-        nf = 0
-        for i in range(n):
-            if state[i] == 0.0:
-                fidx[nf] = i
-                nf += 1
-        # 1. QR with column pivoting of A_F^T (nf x m).
-        for j in range(nf):
-            i = int(fidx[j])
-            for a in range(m):
-                AT[j, a] = A[a, i]
-        p = _pivoted_householder_qr(AT, nf, m, rank_tol, perm, rdiag, beta, t, False)
-        # Explicit Q = H_0 ... H_{p-1} (nf x nf).
-        for j in range(nf):
-            for c in range(nf):
-                Q[j, c] = 0.0
-            Q[j, j] = 1.0
-        for c in range(p - 1, -1, -1):
-            for col in range(nf):
-                s2 = 0.0
-                for j in range(c, nf):
-                    s2 += AT[j, c] * Q[j, col]
-                s2 *= beta[c]
-                for j in range(c, nf):
-                    Q[j, col] -= s2 * AT[j, c]
-        nz = nf - p
-        # 2. The step d_F = Z z of the equality-constrained subproblem, as the least-squares problem
-        #    min |C z - t|, C = [M_F Z; sqrt(rho w_F) Z], t = -[M x - r; sqrt(rho w_F) x_F].
+        nf = _free_set(state, n, fidx)
+        # 1. Z, the null space of A_F, from the QR with column pivoting of A_F^T (nf x m).
+        p = _null_space_of_equalities(A, fidx, nf, rank_tol, AT, Q, perm, rdiag, beta, t)
+        # 2. The step of the equality-constrained subproblem: d = 0 on the working set, d_F = Z z with
+        #    z = argmin |C z - t|, i.e. (Z^T H_FF Z) z = -Z^T g_F (d = 0 if Z is empty: the face is a point).
         _gradient(M, r, rho, w, x, res, g)
         for i in range(n):
             d[i] = 0.0
+        nz = nf - p
         if nz > 0:
-            rows = k + (nf if rho != 0.0 else 0)
-            for a in range(k):
-                for c in range(nz):
-                    s2 = 0.0
-                    for j in range(nf):
-                        s2 += M[a, int(fidx[j])] * Q[j, p + c]
-                    C[a, c] = s2
-                t[a] = -res[a]
-            if rho != 0.0:
-                for j in range(nf):
-                    sw = math.sqrt(rho * w[int(fidx[j])])
-                    for c in range(nz):
-                        C[k + j, c] = sw * Q[j, p + c]
-                    t[k + j] = -sw * x[int(fidx[j])]
-            cmax = 0.0
-            for c in range(nz):
-                s2 = 0.0
-                for a in range(rows):
-                    s2 += C[a, c] * C[a, c]
-                cmax = max(cmax, s2)
-            qr_tol = QR_RCOND * math.sqrt(cmax)
-            # z holds the reflectors' scales here; it is written only after the back substitution.
-            p2 = _pivoted_householder_qr(C, rows, nz, qr_tol, perm2, rdiag2, z, t, True)
-            # R z' = (Q_C^T t)[:p2] (dependent columns of C get 0: a least-squares minimiser all the same).
-            for c in range(p2 - 1, -1, -1):
-                s2 = t[c]
-                for c2 in range(c + 1, p2):
-                    s2 -= C[c, c2] * yv[c2]
-                yv[c] = s2 / rdiag2[c]
-            for c in range(nz):
-                z[c] = 0.0
-            for c in range(p2):
-                z[int(perm2[c])] = yv[c]
-            for j in range(nf):
-                s2 = 0.0
-                for c in range(nz):
-                    s2 += Q[j, p + c] * z[c]
-                if not math.isfinite(s2):
-                    return NON_FINITE, it
-                d[int(fidx[j])] = s2
-        # 3. Ratio test (components at the rounding level of the step do not block).
-        step = 1.0
-        block = -1
-        side = 0.0
-        dmax = 0.0
-        for j in range(nf):
-            dmax = max(dmax, abs(d[int(fidx[j])]))
-        dtol = STEP_RCOND * dmax
-        for j in range(nf):
-            i = int(fidx[j])
-            di = d[i]
-            if abs(di) <= dtol:
-                continue
-            if di < 0.0 and lb[i] > -math.inf:
-                a2 = (lb[i] - x[i]) / di
-                if a2 < step:
-                    step = a2
-                    block = i
-                    side = -1.0
-            elif di > 0.0 and ub[i] < math.inf:
-                a2 = (ub[i] - x[i]) / di
-                if a2 < step:
-                    step = a2
-                    block = i
-                    side = 1.0
+            rows = _least_squares_system(M, res, rho, w, x, fidx, nf, Q, p, nz, C, t)
+            _least_squares_solve(C, t, rows, nz, perm2, rdiag2, z, yv)
+            if not _null_space_step(Q, p, nz, z, fidx, nf, d):
+                return NON_FINITE, it
+        # 3. Ratio test, the (clipped) move, and the blocking bound joins the working set.
+        step, block, side, dmax = _ratio_test(fidx, nf, d, x, lb, ub)
         if step > 0.0 and dmax > 0.0:
             exempt = -1
-            for j in range(nf):
-                i = int(fidx[j])
-                x[i] = min(max(x[i] + step * d[i], lb[i]), ub[i])
+            _take_step(fidx, nf, step, d, x, lb, ub)
         if block >= 0:
-            x[block] = lb[block] if side < 0.0 else ub[block]
-            state[block] = side
+            _add_bound(block, side, x, state, lb, ub)
             if block == released and step == 0.0:  # degenerate: its release gives no feasible step
                 exempt = block
             released = -1
             continue
         released = -1
-        # 4. Multipliers at the face minimiser.
+        # 4. A face minimiser: multipliers, the KKT test, and release the most violating bound.
         _gradient(M, r, rho, w, x, res, g)
-        for a in range(m):
-            mu[a] = 0.0
-        if p > 0:
-            for c in range(p):
-                s2 = 0.0
-                for j in range(nf):
-                    s2 -= Q[j, c] * g[int(fidx[j])]
-                ee[c] = s2
-            for c in range(p - 1, -1, -1):  # R nu' = -Y^T g_F, R upper triangular (rdiag, AT above the diagonal)
-                s2 = ee[c]
-                for c2 in range(c + 1, p):
-                    s2 -= AT[c, c2] * ee[c2]
-                ee[c] = s2 / rdiag[c]
-            for c in range(p):
-                mu[int(perm[c])] = ee[c]
-        # Rounding scale of each reduced gradient entry.
-        for i in range(n):
-            scl[i] = rho * w[i] * abs(x[i])
-        for a in range(k):
-            s2 = abs(r[a])
-            for j in range(n):
-                s2 += abs(M[a, j] * x[j])
-            for i in range(n):
-                scl[i] += abs(M[a, i]) * s2
-        worst = 0.0
-        release = -1
-        for i in range(n):
-            s2 = g[i]
-            s3 = scl[i]
-            for a in range(m):
-                s2 += A[a, i] * mu[a]
-                s3 += abs(A[a, i] * mu[a])
-            mult[m + i] = s2
-            if state[i] != 0.0 and i != exempt:
-                nu = s2 if state[i] < 0.0 else -s2
-                if nu < -RELEASE_RCOND * s3 and nu < worst:
-                    worst = nu
-                    release = i
-        for a in range(m):
-            mult[a] = mu[a]
+        _equality_multipliers(Q, AT, rdiag, perm, g, fidx, nf, p, ee, mu)
+        _rounding_scale(M, r, rho, w, x, scl)
+        _reduced_gradient(g, A, mu, n, mult)
+        release = _bound_to_release(state, A, mu, mult[m:], scl, exempt, n)
         if release < 0:
             return SOLVED, it
         state[release] = 0.0
@@ -524,6 +934,62 @@ def equality_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> tuple[floa
 
 
 @jit
+def _phase1(
+    A: FloatArray,
+    b: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    x: FloatArray,
+    mult: FloatArray,
+    max_iter: int,
+    ws: FloatArray,
+    n: int,
+) -> tuple[int, int]:
+    """Phase 1 of :func:`bls_solve_any_start`: a point of the box on :math:`A x = b`, if there is one.
+
+    :func:`bls_solve` on
+
+    .. math::
+
+        \\min_x \\tfrac12 \\|A x - b\\|^2 \\quad \\text{s.t.} \\quad l \\le x \\le u
+
+    (``M = A``, ``r = b``, :math:`\\rho = 0`, ``w = 1``, no equalities, a cold
+    working set) from the clipped ``x``; the point is feasible if
+    :math:`\\|A x - b\\|_\\infty \\le` :data:`FEASIBILITY_RCOND`
+    :math:`\\max(1, \\|b\\|_\\infty, \\max_a \\sum_j |A_{aj} x_j|)` (:func:`equality_residual`).
+
+    Args:
+        A: ``(m, n)`` equality matrix.
+        b: ``(m,)`` right-hand side.
+        lb: ``(n,)`` lower bounds.
+        ub: ``(n,)`` upper bounds.
+        x: ``(n,)`` start on entry, the phase-1 point on exit.
+        mult: ``(n,)`` receives phase 1's reduced gradient.
+        max_iter: Iteration cap.
+        ws: Float workspace of ``2 n +`` :func:`workspace_size` ``(n, 0, m)`` entries.
+        n: Variables.
+
+    Returns:
+        ``(status, iterations)``: :data:`SOLVED` for a feasible point,
+        :data:`INFEASIBLE` if the residual is too large, else :func:`bls_solve`'s status.
+    """
+    ones = ws[0:n]
+    st1 = ws[n : 2 * n]
+    for i in range(n):
+        ones[i] = 1.0
+        st1[i] = 0.0
+    rest = ws[2 * n :]
+    none = rest[0:0].reshape(0, n)
+    st, it1 = bls_solve(A, b, 0.0, ones, none, rest[0:0], lb, ub, x, st1, mult, max_iter, rest)
+    if st != SOLVED:
+        return st, it1
+    resid, scale = equality_residual(A, b, x)
+    if resid > FEASIBILITY_RCOND * scale:
+        return INFEASIBLE, it1
+    return SOLVED, it1
+
+
+@jit
 def bls_solve_any_start(
     M: FloatArray,
     r: FloatArray,
@@ -541,7 +1007,7 @@ def bls_solve_any_start(
 ) -> tuple[int, int]:
     """:func:`bls_solve` from any start: with equalities, phase 1 finds a feasible point first.
 
-    Phase 1 minimises ``1/2 ||A x - b||^2`` over the box from the clipped ``x``
+    Phase 1 (:func:`_phase1`) minimises ``1/2 ||A x - b||^2`` over the box from the clipped ``x``
     (same method, ``rho = 0``, cold working set); if its residual exceeds
     :data:`FEASIBILITY_RCOND` times the equality scale the problem is reported
     :data:`INFEASIBLE` (``x`` is then the phase-1 point). Otherwise phase 2 is
@@ -553,21 +1019,12 @@ def bls_solve_any_start(
     m = A.shape[0]
     if ws.shape[0] < any_start_workspace_size(n, m, k):
         return WORKSPACE_TOO_SMALL, 0
-    if m == 0:
-        return bls_solve(M, r, rho, w, A, b, lb, ub, x, state, mult, max_iter, ws[2 * n :])
-    ones = ws[0:n]
-    st1 = ws[n : 2 * n]
-    for i in range(n):
-        ones[i] = 1.0
-        st1[i] = 0.0
     rest = ws[2 * n :]
-    none = rest[0:0].reshape(0, n)
-    st, it1 = bls_solve(A, b, 0.0, ones, none, rest[0:0], lb, ub, x, st1, mult[m:], max_iter, rest)
+    if m == 0:
+        return bls_solve(M, r, rho, w, A, b, lb, ub, x, state, mult, max_iter, rest)
+    st, it1 = _phase1(A, b, lb, ub, x, mult[m:], max_iter, ws, n)
     if st != SOLVED:
         return st, it1
-    resid, scale = equality_residual(A, b, x)
-    if resid > FEASIBILITY_RCOND * scale:
-        return INFEASIBLE, it1
     st, it2 = bls_solve(M, r, rho, w, A, b, lb, ub, x, state, mult, max(max_iter - it1, 1), rest)
     return st, it1 + it2
 
