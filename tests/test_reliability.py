@@ -930,7 +930,7 @@ OVERFLOW = [
 
 
 @pytest.mark.filterwarnings("ignore:overflow encountered:RuntimeWarning", "ignore:invalid value:RuntimeWarning")
-@pytest.mark.parametrize("name", ["crmrc", "drm", "hqp", "sns", "wln"])
+@pytest.mark.parametrize("name", solvers.available())
 @pytest.mark.parametrize(("label", "robot", "start"), OVERFLOW, ids=[o[0] for o in OVERFLOW])
 def test_overflowing_numbers_end_every_engine_as_non_finite(name, label, robot, start):
     """Real overflow inside the compiled kernels, the Python path and the loop: the same clean ending."""
@@ -1183,7 +1183,7 @@ _STARTS = [(name, label, q) for name, robot in ROBOTS.items() for label, q in _b
 GUARDED = ("drm", "hqp", "sns")  # strategies that must never need the loop's clamp
 
 
-@pytest.mark.parametrize("strategy", ["crmrc", "drm", "hqp", "sns", "wln"])
+@pytest.mark.parametrize("strategy", solvers.available())
 @pytest.mark.parametrize(("robot_name", "label", "start"), _STARTS, ids=[f"{r}-{lab}" for r, lab, _ in _STARTS])
 def test_straight_and_limit_starts_run_cleanly_in_both_engines(strategy, robot_name, label, start):
     """From every boundary start, towards a nearby interior pose: no exception, finite, within the limits."""
@@ -1204,7 +1204,7 @@ def test_straight_and_limit_starts_run_cleanly_in_both_engines(strategy, robot_n
     np.testing.assert_array_equal(b.configuration[0], res.configuration)
 
 
-@pytest.mark.parametrize("strategy", ["crmrc", "drm", "hqp", "sns", "wln"])
+@pytest.mark.parametrize("strategy", solvers.available())
 def test_an_unreachable_target_runs_and_reports_why(strategy):
     """1 m above the base: beyond any configuration. The run ends, not converged, with its reason."""
     target = Target([0.0, 0.0, 1000.0], I3)
