@@ -58,8 +58,8 @@ from ckik_qp.validation import FloatArray
 STATUS = 0
 #: Status code of a normal step.
 STEP_OK = 0
-#: Entries of the state the loop reserves ahead of nothing: the status is entry 0 of the strategy's own state
-#: when it has one, so a state never has fewer than this many entries.
+#: Fewest entries of a trial's state: the status entry, which is entry 0 of the strategy's own state when it
+#: keeps one, and the whole state of a stateless step.
 MIN_STATE_SIZE = 1
 
 
