@@ -8,19 +8,85 @@ shared linear algebra (:mod:`ckik_qp.linalg`) and compiled-code support
 ``experiments``.
 """
 
-from ckik_qp.exceptions import CkikError, InvalidInput, QPError, StepFailed, UnknownName
-from ckik_qp.ik.batch import BatchResult, solve_batch
-from ckik_qp.ik.compiled_step import CompiledStep, StepKernel, step_kernel
-from ckik_qp.ik.loop import solve
-from ckik_qp.ik.registry import StrategyRegistry
-from ckik_qp.ik.results import Failure, IKResult, Trace
-from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
-from ckik_qp.ik.strategy import Step, StepProblem, Strategy, integrate
-from ckik_qp.model.kinematics import Kinematics, Pose, backbone, forward, forward_and_jacobian, frames, jacobian
-from ckik_qp.model.robot import PRESETS, Robot, Segment, one_segment, paper, preset, three_segment
-from ckik_qp.model.task import PoseError, Target, TwistMode, commanded_twist, pose_error
+from typing import TYPE_CHECKING
 
 __version__ = "0.1.0"
+
+#: Where each public name is defined; importing ``ckik_qp`` imports none of them
+#: (so ``ckik --help`` and ``import ckik_qp.exceptions`` stay fast): the first
+#: access of ``ckik_qp.NAME`` imports its module (PEP 562).
+_WHERE = {
+    "CkikError": "ckik_qp.exceptions",
+    "InvalidInput": "ckik_qp.exceptions",
+    "QPError": "ckik_qp.exceptions",
+    "StepFailed": "ckik_qp.exceptions",
+    "UnknownName": "ckik_qp.exceptions",
+    "BatchResult": "ckik_qp.ik.batch",
+    "solve_batch": "ckik_qp.ik.batch",
+    "CompiledStep": "ckik_qp.ik.compiled_step",
+    "StepKernel": "ckik_qp.ik.compiled_step",
+    "step_kernel": "ckik_qp.ik.compiled_step",
+    "solve": "ckik_qp.ik.loop",
+    "StrategyRegistry": "ckik_qp.ik.registry",
+    "Failure": "ckik_qp.ik.results",
+    "IKResult": "ckik_qp.ik.results",
+    "Trace": "ckik_qp.ik.results",
+    "LoopSettings": "ckik_qp.ik.settings",
+    "ThetaBoundary": "ckik_qp.ik.settings",
+    "Step": "ckik_qp.ik.strategy",
+    "StepProblem": "ckik_qp.ik.strategy",
+    "Strategy": "ckik_qp.ik.strategy",
+    "integrate": "ckik_qp.ik.strategy",
+    "Kinematics": "ckik_qp.model.kinematics",
+    "Pose": "ckik_qp.model.kinematics",
+    "backbone": "ckik_qp.model.kinematics",
+    "forward": "ckik_qp.model.kinematics",
+    "forward_and_jacobian": "ckik_qp.model.kinematics",
+    "frames": "ckik_qp.model.kinematics",
+    "jacobian": "ckik_qp.model.kinematics",
+    "PRESETS": "ckik_qp.model.robot",
+    "Robot": "ckik_qp.model.robot",
+    "Segment": "ckik_qp.model.robot",
+    "one_segment": "ckik_qp.model.robot",
+    "paper": "ckik_qp.model.robot",
+    "preset": "ckik_qp.model.robot",
+    "three_segment": "ckik_qp.model.robot",
+    "PoseError": "ckik_qp.model.task",
+    "Target": "ckik_qp.model.task",
+    "TwistMode": "ckik_qp.model.task",
+    "commanded_twist": "ckik_qp.model.task",
+    "pose_error": "ckik_qp.model.task",
+}
+
+if TYPE_CHECKING:  # the same names, eagerly, for type checkers
+    from ckik_qp.exceptions import CkikError, InvalidInput, QPError, StepFailed, UnknownName
+    from ckik_qp.ik.batch import BatchResult, solve_batch
+    from ckik_qp.ik.compiled_step import CompiledStep, StepKernel, step_kernel
+    from ckik_qp.ik.loop import solve
+    from ckik_qp.ik.registry import StrategyRegistry
+    from ckik_qp.ik.results import Failure, IKResult, Trace
+    from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
+    from ckik_qp.ik.strategy import Step, StepProblem, Strategy, integrate
+    from ckik_qp.model.kinematics import Kinematics, Pose, backbone, forward, forward_and_jacobian, frames, jacobian
+    from ckik_qp.model.robot import PRESETS, Robot, Segment, one_segment, paper, preset, three_segment
+    from ckik_qp.model.task import PoseError, Target, TwistMode, commanded_twist, pose_error
+
+
+def __getattr__(name: str) -> object:
+    """Import the module that defines ``name`` and return it (PEP 562)."""
+    module = _WHERE.get(name)
+    if module is None:
+        raise AttributeError(f"module 'ckik_qp' has no attribute {name!r}")
+    import importlib
+
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted([*globals(), *_WHERE])
+
 
 __all__ = [
     "PRESETS",

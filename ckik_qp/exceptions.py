@@ -93,3 +93,19 @@ def _short_repr(value: Any, limit: int = 80) -> str:
         value = value.tolist()
     text = repr(value)
     return text if len(text) <= limit else text[: limit - 3] + "..."
+
+
+class MissingExtra(CkikError, ImportError):
+    """A feature needs a package of an optional extra that is not installed.
+
+    Attributes:
+        feature: What the user asked for (``"Dask sweeps"``, ``"figures"``).
+        package: The missing importable package.
+        extra: The ``ckik-qp`` extra that installs it.
+    """
+
+    def __init__(self, feature: str, package: str, extra: str) -> None:
+        self.feature, self.package, self.extra = feature, package, extra
+        super().__init__(
+            f"{feature} need the package {package!r}, which is not installed: pip install 'ckik-qp[{extra}]'"
+        )

@@ -15,6 +15,7 @@ import sys
 from collections.abc import Sequence
 from typing import NoReturn
 
+from ckik_qp import __version__
 from ckik_qp.exceptions import CkikError
 from experiments.commands import COMMANDS
 
@@ -40,6 +41,7 @@ def build_parser() -> argparse.ArgumentParser:
         prog="ckik",
         description="Compare constrained IK strategies on constant-curvature continuum manipulators.",
     )
+    parser.add_argument("--version", action="version", version=f"ckik-qp {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     for module in COMMANDS:
         module.register(sub)

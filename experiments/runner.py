@@ -8,6 +8,8 @@ from importlib import resources
 from pathlib import Path
 from typing import Any
 
+from ckik_qp.compiled.precompile import precompile
+from ckik_qp.ik.engine import kernels_of
 from ckik_qp.ik.loop import IKResult, solve
 from experiments.config.cases import CaseFile, StrategySpec, load_case_file, strategy_specs
 
@@ -77,8 +79,11 @@ def run_case_file(
         warm_up: First run each strategy for one untimed iteration on the first
             case, so that loading its compiled code (milliseconds, once per
             process) is not counted in the first run's ``time_per_iteration_us``.
+            Kernels missing from the cache are first compiled together, in
+            parallel (:func:`~ckik_qp.compiled.precompile.precompile`).
     """
     if warm_up and cf.cases:
+        precompile(kernels_of(spec.build(cf.settings) for spec in cf.strategies))
         first = cf.cases[0]
         one = replace(cf.settings, max_iterations=1)
         for spec in cf.strategies:

@@ -825,12 +825,12 @@ def test_an_unreadable_file_is_one_line(files, capsys, monkeypatch):
 
 def test_an_unexpected_file_system_error_is_still_one_line(files, capsys, monkeypatch):
     """The CLI's last resort: an ``OSError`` no command turned into a project error."""
-    import experiments.commands.table as table
+    import experiments.reports.sweep as report
 
     def full(*a, **kw):
         raise OSError(28, "No space left on device", "/somewhere/sweep.sqlite")
 
-    monkeypatch.setattr(table, "sweep_table", full)
+    monkeypatch.setattr(report, "sweep_table", full)
     rc, err = _run(["table", files.db], capsys)
     assert rc == 2
     assert err == "ckik table: error: /somewhere/sweep.sqlite: OSError: No space left on device\n"

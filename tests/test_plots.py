@@ -15,7 +15,6 @@ from PIL import Image
 from ckik_qp import forward, frames
 from ckik_qp.exceptions import InvalidInput
 from experiments.cli import main
-from experiments.commands import reproduce
 from experiments.config.cases import parse_case_file
 from experiments.config.yamlio import load_yaml
 from experiments.plots import draw_manipulator, plot_errors, plot_poses, plot_trajectories, save
@@ -268,8 +267,11 @@ def test_reproduce_figures_prints_the_same_table(tmp_path, capsys, monkeypatch):
             f'  - name: "{n}"\n    start: {s}\n    target: {{configuration: {t}}}\n' for n, (s, t) in TABLE3.items()
         )
     )
-    monkeypatch.setattr(reproduce, "config_path", lambda name: small)
-    monkeypatch.setattr(reproduce.solvers, "available", lambda: ["crmrc", "drm"])  # fast ones only
+    import solvers
+    from experiments import runner
+
+    monkeypatch.setattr(runner, "config_path", lambda name: small)
+    monkeypatch.setattr(solvers, "available", lambda: ["crmrc", "drm"])  # fast ones only
 
     def table(text: str) -> list[list[str]]:
         rows = [ln.split("|")[1:-2] for ln in text.splitlines() if ln.startswith("|")]  # drop us/iter

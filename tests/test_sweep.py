@@ -7,6 +7,7 @@ import io
 import json
 import math
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -306,21 +307,22 @@ class _Terminal(io.StringIO):
         return True
 
 
-def test_progress_bar_shows_rate_and_eta_only_on_a_terminal(tmp_path, monkeypatch):
+def test_progress_is_a_bar_in_rows_on_a_terminal_and_lines_in_a_log(tmp_path, monkeypatch):
     cfg = _config(CONFIG.replace("trials: 20", "trials: 4"))
     term = _Terminal()
     monkeypatch.setattr(sys, "stderr", term)
     run_sweep(cfg, tmp_path / "a", workers=0)
     text = term.getvalue()
-    assert "small: 100%" in text and "12/12" in text and "trial/s" in text and "<00:00" in text
+    assert "small: 100%" in text and "12/12" in text and "row/s" in text and "<00:00" in text
     term = _Terminal()
     monkeypatch.setattr(sys, "stderr", term)
     run_sweep(cfg, tmp_path / "b", workers=0, quiet=True)
     assert term.getvalue() == ""
-    plain = io.StringIO()  # not a terminal
+    plain = io.StringIO()  # not a terminal: a line at most every 30 s, and a last one
     monkeypatch.setattr(sys, "stderr", plain)
     run_sweep(cfg, tmp_path / "c", workers=0)
-    assert plain.getvalue() == ""
+    assert "\r" not in plain.getvalue()
+    assert re.fullmatch(r"sweep 'small': 12/12 rows \(100\.0 %\), [0-9.e+]+ rows/s\n", plain.getvalue())
 
 
 # ---------------------------------------------------------------- tables

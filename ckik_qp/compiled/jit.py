@@ -38,13 +38,46 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
         options["inline"] = "always" if inline else "never"
         decorate = numba.njit(signature, **options) if signature is not None else numba.njit(**options)
         if folder is None:
-            return cast(F, decorate(fn))
+            return cast(F, _unliteral_calls(decorate(fn)))
         previous = _numba_config.CACHE_DIR
         _numba_config.CACHE_DIR = folder  # read when the dispatcher picks its cache locator
         try:
-            return cast(F, decorate(fn))
+            return cast(F, _unliteral_calls(decorate(fn)))
         finally:
             _numba_config.CACHE_DIR = previous
+
+    def _unliteral_calls(dispatcher: Any) -> Any:
+        """Make compiled callers of ``dispatcher`` type their constant arguments by value type.
+
+        numba specialises a callee on ``Literal`` argument types (``Literal[int](0)``),
+        so one helper called with different constants compiles once per constant:
+        machine code that is the same computation, compiled again.
+        """
+        resolve = dispatcher.get_call_template
+
+        def get_call_template(args: Any, kws: Any) -> Any:
+            unliteral = numba.core.types.unliteral
+            return resolve(tuple(unliteral(a) for a in args), {k: unliteral(v) for k, v in kws.items()})
+
+        dispatcher.get_call_template = get_call_template
+        return dispatcher
+
+    def is_cached(fn: Callable[..., Any], signature: Any) -> bool:
+        """Whether the cache holds machine code of ``fn`` for ``signature`` that this process can load.
+
+        It loads and discards the entry (tens of milliseconds), the same lookup
+        numba makes before it compiles.
+        """
+        folder = cache_dir(fn.__module__)
+        if folder is None:
+            return False
+        previous = _numba_config.CACHE_DIR
+        _numba_config.CACHE_DIR = folder
+        try:
+            probe: Any = numba.njit(cache=True, fastmath=False)(fn)
+        finally:
+            _numba_config.CACHE_DIR = previous
+        return probe._cache.load_overload(signature, probe.targetctx) is not None
 
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover
@@ -52,6 +85,10 @@ except ImportError:  # pragma: no cover
     def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
         """Without numba: ``fn`` itself."""
         return fn
+
+    def is_cached(fn: Callable[..., Any], signature: Any) -> bool:
+        """Without numba nothing is compiled, so there is nothing to wait for: ``True``."""
+        return True
 
     HAVE_NUMBA = False
 

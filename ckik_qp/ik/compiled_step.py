@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ckik_qp.compiled.jit import HAVE_NUMBA, njit
+from ckik_qp.compiled.jit import HAVE_NUMBA, is_cached, njit
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.validation import FloatArray
 
@@ -116,6 +116,14 @@ class StepKernel:
             fn = njit(self.python, signature=step_signature()) if HAVE_NUMBA else self.python
             self._compiled.append(fn)
         return self._compiled[0]
+
+    def is_cached(self) -> bool:
+        """Whether the compiled-code cache holds this step (then :attr:`function` compiles nothing)."""
+        return bool(self._compiled) or is_cached(self.python, step_signature())
+
+    def compile(self) -> None:
+        """Compile the step now, or load it from the cache (:func:`ckik_qp.compiled.precompile.precompile`)."""
+        self.function  # noqa: B018 - the property compiles on first access
 
     def state_entries(self, n: int) -> int:
         """Entries of one trial's state for ``n`` variables (at least :data:`MIN_STATE_SIZE`)."""

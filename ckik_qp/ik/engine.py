@@ -5,7 +5,7 @@ configuration, one set of loop settings; each trial its own start and targets)
 to their ends and fills a :class:`~ckik_qp.ik.rules.Trials` (and, when asked, a
 :class:`~ckik_qp.ik.rules.History`). It picks one of two drivers:
 
-* **the compiled loop** (:func:`_compiled_loop`) when the strategy declares a
+* **the compiled loop** (:data:`LOOP`) when the strategy declares a
   compiled step (:meth:`~ckik_qp.ik.strategy.Strategy.compiled_step`): one
   compiled call for the whole batch, which receives the step as a first-class
   function (a numba ``FunctionType`` argument, so the loop is compiled once and
@@ -23,13 +23,14 @@ arithmetic (the conformance tests check every registered strategy).
 from __future__ import annotations
 
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from typing import Any, cast
 
 import numpy as np
 
-from ckik_qp.compiled.jit import HAVE_NUMBA, njit
+from ckik_qp.compiled.jit import HAVE_NUMBA, is_cached, njit
+from ckik_qp.compiled.precompile import Compilable
 from ckik_qp.compiled.workspace import workspace
 from ckik_qp.exceptions import QPError
 from ckik_qp.ik import rules
@@ -46,7 +47,7 @@ from ckik_qp.ik.rules import (
 )
 from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
-from ckik_qp.model.robot import Robot
+from ckik_qp.model.robot import Robot, one_segment
 from ckik_qp.model.task import TwistMode
 from ckik_qp.validation import BoolArray, FloatArray
 
@@ -211,24 +212,38 @@ def _compiled_loop_py(
         tr.outcome[b] = code
 
 
-_COMPILED: dict[str, Any] = {}
-
-
-def _compiled_loop(setup: Setup) -> Callable[..., None]:
-    """The compiled loop, compiled (or loaded from the cache) on first use.
+class LoopKernel:
+    """The compiled loop: one machine-code loop for every strategy, compiled (or loaded) on first use.
 
     Its signature is explicit, with the step as a ``FunctionType`` argument, so
-    one machine-code loop serves every strategy and is cached across processes.
+    one cached loop serves every strategy and every process. It is
+    :class:`~ckik_qp.compiled.precompile.Compilable`, under the name
+    ``ckik_qp.ik.engine:LOOP``.
     """
-    if not HAVE_NUMBA:
-        return _compiled_loop_py
-    loop = _COMPILED.get("loop")
-    if loop is None:
+
+    name = "ckik_qp.ik.engine:LOOP"
+
+    def __init__(self) -> None:
+        self._function: Callable[..., None] | None = None
+
+    @staticmethod
+    def signature() -> Any:
+        """The numba signature: the step, its parameters, the run structures and two workspaces."""
         import numba
         from numba import types
 
-        s = setup
-        signature = types.void(
+        # The types of the run structures do not depend on their sizes: a one-trial set-up gives them.
+        s = make_setup(
+            one_segment(),
+            LoopSettings(),
+            np.zeros((1, 4)),
+            np.zeros((1, 1, 3)),
+            np.zeros((1, 1, 3, 3)),
+            1,
+            follow=False,
+            record=False,
+        )
+        return types.void(
             types.FunctionType(step_signature()),
             types.float64[::1],
             numba.typeof(s.constants),
@@ -238,8 +253,41 @@ def _compiled_loop(setup: Setup) -> Callable[..., None]:
             types.float64[::1],
             types.float64[::1],
         )
-        loop = _COMPILED["loop"] = njit(_compiled_loop_py, signature=signature)
-    return cast(Callable[..., None], loop)
+
+    @property
+    def function(self) -> Callable[..., None]:
+        """The compiled loop (:func:`_compiled_loop_py` itself without numba)."""
+        if self._function is None:
+            self._function = njit(_compiled_loop_py, signature=self.signature()) if HAVE_NUMBA else _compiled_loop_py
+        return self._function
+
+    def is_cached(self) -> bool:
+        """Whether the compiled-code cache holds the loop."""
+        return self._function is not None or is_cached(_compiled_loop_py, self.signature())
+
+    def compile(self) -> None:
+        """Compile the loop now, or load it from the cache."""
+        self.function  # noqa: B018 - the property compiles on first access
+
+
+#: The compiled loop of this process.
+LOOP = LoopKernel()
+
+
+def kernels_of(strategies: Iterable[Strategy]) -> list[Compilable]:
+    """The compiled code that runs of ``strategies`` use: the loop and each compiled step.
+
+    A strategy without a compiled step runs in the Python loop and adds nothing.
+    Hand the list to :func:`ckik_qp.compiled.precompile.precompile` to compile it
+    all at once, in parallel, before the first run.
+    """
+    kernels: dict[str, Compilable] = {}
+    for strategy in strategies:
+        step = strategy.compiled_step()
+        if step is not None:
+            kernels.setdefault(LOOP.name, LOOP)
+            kernels.setdefault(step.kernel.name, step.kernel)
+    return list(kernels.values())
 
 
 def compiled_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]:
@@ -250,7 +298,7 @@ def compiled_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]
     """
     n = setup.trials.q.shape[1]
     kernel = step.kernel
-    loop = _compiled_loop(setup)
+    loop = LOOP.function
     function = kernel.function
     params = step.parameter_array()
     step_ws, model_ws = np.empty(kernel.workspace_entries(n)), workspace(n)

@@ -389,7 +389,7 @@ def _loader(module: str, cls: str) -> Callable[[], type[QPBackend]]:
 #: The supported backends (in the order of listings and of ``ckik bench``).
 BACKENDS: dict[str, BackendInfo] = {
     "daqp": BackendInfo(
-        "daqp", _loader("daqp", "DAQPBackend"), ("daqp",), "pip install daqp",
+        "daqp", _loader("daqp", "DAQPBackend"), ("daqp",), "pip install 'ckik-qp[backends]'",
         "DAQP dual active-set solver, daqp.Model kept and warm-started",
     ),
     "activeset": BackendInfo(
@@ -405,12 +405,15 @@ BACKENDS: dict[str, BackendInfo] = {
         "OSQP (ADMM) with update(), warm start, tight eps and polishing",
     ),
     "quadprog": BackendInfo(
-        "quadprog", _loader("quadprog", "QuadprogBackend"), ("qpsolvers", "quadprog"), "pip install quadprog",
+        "quadprog",
+        _loader("quadprog", "QuadprogBackend"),
+        ("qpsolvers", "quadprog"),
+        "pip install 'ckik-qp[backends]'",
         "Goldfarb-Idnani active set through qpsolvers (rebuilt per call)",
     ),
     "clarabel": BackendInfo(
         "clarabel", _loader("clarabel", "ClarabelBackend"), ("qpsolvers", "clarabel", "scipy"),
-        "pip install clarabel", "Clarabel interior point through qpsolvers (rebuilt per call)",
+        "pip install 'ckik-qp[backends]'", "Clarabel interior point through qpsolvers (rebuilt per call)",
     ),
     "cvxpy": BackendInfo(
         "cvxpy", _loader("cvxpy", "CvxpyBackend"), ("cvxpy", "clarabel"), "pip install cvxpy clarabel",

@@ -23,20 +23,12 @@ import platform
 from dataclasses import asdict
 from typing import Any
 
-import solvers
-from ckik_qp import validation as val
-from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
-from ckik_qp.qp import check_backend, installed_backends
-from experiments.bench.loop import (
-    batch_rows,
-    latency_rows,
-    latency_table,
-    pivot_table,
-    reproduce_compute,
-    scaling_rows,
-)
-from experiments.bench.qp import TABLE3_CONFIG, bench_hqp, bench_table
 from experiments.commands.common import print_json
+
+#: The QP backends ckik-qp supports (:data:`ckik_qp.qp.BACKENDS`; a test keeps the two equal).
+SUPPORTED_BACKENDS = ("daqp", "activeset", "proxqp", "osqp", "quadprog", "clarabel", "cvxpy")
+#: The case file of the backends section (as :data:`experiments.bench.qp.TABLE3_CONFIG`).
+TABLE3_CONFIG = "paper_table3.yaml"
 
 SECTIONS = ("latency", "reproduce", "backends", "batch", "scaling")
 
@@ -47,8 +39,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="benchmarks: latency per iteration, QP backends, batched throughput, scaling",
         description=(
             "Print benchmark tables (sections: " + ", ".join(SECTIONS) + f"). The backends section runs the hqp "
-            f"strategy with each QP backend on experiments/configs/{TABLE3_CONFIG} (installed backends: "
-            + ", ".join(installed_backends())
+            f"strategy with each QP backend on experiments/configs/{TABLE3_CONFIG} (default: every installed one of "
+            + ", ".join(SUPPORTED_BACKENDS)
             + ")."
         ),
     )
@@ -64,7 +56,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import solvers
+    from ckik_qp import validation as val
     from ckik_qp.exceptions import InvalidInput
+    from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
+    from ckik_qp.qp import check_backend
+    from experiments.bench.loop import (
+        batch_rows,
+        latency_rows,
+        latency_table,
+        pivot_table,
+        reproduce_compute,
+        scaling_rows,
+    )
+    from experiments.bench.qp import bench_hqp, bench_table
 
     sections = args.section or list(SECTIONS)
     names = args.strategy or solvers.available()

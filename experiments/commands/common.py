@@ -5,15 +5,19 @@ from __future__ import annotations
 import json
 import sys
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from ckik_qp.exceptions import InvalidInput
-from ckik_qp.model.robot import PRESETS, Robot
-from experiments.config.yamlio import load_yaml
+
+if TYPE_CHECKING:
+    from ckik_qp.model.robot import Robot
 
 
 def robot_argument(value: str) -> Robot:
     """``--robot``: a preset name, or a YAML file holding a robot description."""
+    from ckik_qp.model.robot import PRESETS, Robot
+    from experiments.config.yamlio import load_yaml
+
     if value in PRESETS:
         return Robot.from_mapping(value, "--robot")
     if value.endswith((".yaml", ".yml")) or Path(value).is_file():

@@ -4,10 +4,6 @@ from __future__ import annotations
 
 import argparse
 
-import numpy as np
-
-from ckik_qp.exceptions import InvalidInput
-from ckik_qp.model.kinematics import forward
 from experiments.commands.common import print_json, robot_argument
 
 
@@ -37,6 +33,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import numpy as np
+
+    from ckik_qp.exceptions import InvalidInput
+    from ckik_qp.model.kinematics import forward
+
     robot = robot_argument(args.robot)
     if len(args.q) != robot.n:
         raise InvalidInput("Q", args.q, f"{robot.n} values for robot {robot.name!r}: {' '.join(robot.names)}")

@@ -11,11 +11,14 @@ import argparse
 from collections.abc import Sequence
 from dataclasses import replace
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from ckik_qp.exceptions import UnknownName
 from experiments.commands.common import output_folder
-from experiments.config.cases import CaseFile, load_case_file
-from experiments.runner import RunRecord, run_case_file, with_strategies
+
+if TYPE_CHECKING:
+    from experiments.config.cases import CaseFile
+    from experiments.runner import RunRecord
 
 #: Figure kinds, as in :data:`experiments.plots.case.KINDS` (matplotlib is imported
 #: only when a figure is made, so that other sub-commands start fast).
@@ -80,6 +83,7 @@ def write_figures(
     """
     from experiments.plots.case import KINDS, case_records, write_case_figures
     from experiments.plots.style import check_format
+    from experiments.runner import run_case_file
 
     fmt = check_format(fmt)
     for k in kinds:
@@ -96,7 +100,9 @@ def write_figures(
 
 
 def run(args: argparse.Namespace) -> int:
+    from experiments.config.cases import load_case_file
     from experiments.plots.style import check_format
+    from experiments.runner import with_strategies
 
     fmt = check_format(args.format)
     cf = select_cases(with_strategies(load_case_file(args.casefile), args.strategy), args.case)

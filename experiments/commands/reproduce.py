@@ -5,12 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 
-import solvers
 from experiments.commands.common import output_folder, print_json
-from experiments.commands.plot import write_figures
-from experiments.config.cases import load_case_file
-from experiments.reports.tables import convergence_table
-from experiments.runner import config_path, run_case_file, with_strategies
 
 CONFIG = "paper_table3.yaml"
 
@@ -27,6 +22,12 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    import solvers
+    from experiments.commands.plot import write_figures
+    from experiments.config.cases import load_case_file
+    from experiments.reports.tables import convergence_table
+    from experiments.runner import config_path, run_case_file, with_strategies
+
     cf = with_strategies(load_case_file(config_path(CONFIG)), solvers.available())
     if args.figures is not None:
         output_folder(args.figures, "--figures")  # before the runs: a bad folder fails at once

@@ -4,13 +4,8 @@ from __future__ import annotations
 
 import argparse
 
-import solvers
-from ckik_qp.exceptions import InvalidInput
-from ckik_qp.qp import check_backend, installed_backends
+from experiments.commands.bench import SUPPORTED_BACKENDS
 from experiments.commands.common import print_json
-from experiments.config.cases import load_case_file
-from experiments.reports.tables import convergence_table
-from experiments.runner import run_case_file, with_strategies
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -22,13 +17,20 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument(
         "--backend",
         metavar="NAME",
-        help="QP backend of every strategy that takes one (hqp): " + ", ".join(installed_backends()),
+        help="QP backend of every strategy that takes one (hqp): one of " + ", ".join(SUPPORTED_BACKENDS),
     )
     p.add_argument("--json", action="store_true", help="print a JSON list of records")
     p.set_defaults(handler=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    import solvers
+    from ckik_qp.exceptions import InvalidInput
+    from ckik_qp.qp import check_backend
+    from experiments.config.cases import load_case_file
+    from experiments.reports.tables import convergence_table
+    from experiments.runner import run_case_file, with_strategies
+
     params = None
     if args.backend is not None:
         params = {"backend": check_backend(args.backend, "--backend")}

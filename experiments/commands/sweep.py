@@ -7,11 +7,8 @@ import signal
 import sys
 from types import FrameType
 
-from ckik_qp.exceptions import InvalidInput
-from experiments.config.sweep import load_sweep
-from experiments.sweeps.engine import ENGINES
-from experiments.sweeps.runner import run_sweep
-from experiments.sweeps.store import Store
+#: Names of :data:`experiments.sweeps.engine.ENGINES` (a test keeps the two equal).
+ENGINE_NAMES = ("batch", "loop")
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -40,7 +37,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--chunk-size", type=int, metavar="K", help="trials per job (default: automatic, at most 25)")
     p.add_argument(
         "--engine",
-        choices=sorted(ENGINES),
+        choices=ENGINE_NAMES,
         default="batch",
         help="batch: trials of a chunk in lockstep (default); loop: one trial after the other",
     )
@@ -53,6 +50,12 @@ def _terminate(signum: int, frame: FrameType | None) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ckik_qp.exceptions import InvalidInput
+    from experiments.config.sweep import load_sweep
+    from experiments.sweeps.engine import ENGINES
+    from experiments.sweeps.runner import run_sweep
+    from experiments.sweeps.store import Store
+
     config = load_sweep(args.config)
     if args.trials is not None:
         config = config.with_trials(args.trials)

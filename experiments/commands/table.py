@@ -4,7 +4,10 @@ from __future__ import annotations
 
 import argparse
 
-from experiments.reports.sweep import DEFAULT_DIVERGENCE_MM, FORMATS, sweep_table
+#: Output formats and the default divergence threshold, as in :mod:`experiments.reports.sweep`
+#: (which imports pandas; a test keeps them equal).
+FORMATS = ("md", "csv", "json")
+DEFAULT_DIVERGENCE_MM = 1.0
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -36,6 +39,8 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from experiments.reports.sweep import sweep_table
+
     by = [s.strip() for s in args.by.split(",") if s.strip()] if args.by else None
     print(sweep_table(args.directory, by, args.format, args.divergence, args.sweep))
     return 0

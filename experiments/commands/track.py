@@ -6,12 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from ckik_qp.ik.tracking import track
-from ckik_qp.model.paths import Trajectory
 from experiments.commands.common import output_folder, print_json, settings_overrides
-from experiments.config.cases import strategy_specs
-from experiments.config.tracking import load_tracking_file
-from experiments.reports.tables import markdown_table
 
 COLUMNS = (
     ("path", "path"),
@@ -51,6 +46,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from ckik_qp.compiled.precompile import precompile
+    from ckik_qp.ik.engine import kernels_of
+    from ckik_qp.ik.tracking import track
+    from ckik_qp.model.paths import Trajectory
+    from experiments.config.cases import strategy_specs
+    from experiments.config.tracking import load_tracking_file
+    from experiments.reports.tables import markdown_table
+
     tf = load_tracking_file(args.file, settings_overrides(args.set))
     if args.plot:
         from experiments.plots.style import check_format
@@ -62,6 +65,7 @@ def run(args: argparse.Namespace) -> int:
     written = []
     first = tf.cases[0]
     warm = Trajectory(first.trajectory.times[:3], first.trajectory.positions[:3], first.trajectory.rotations[:3])
+    precompile(kernels_of(spec.build(tf.settings) for spec in specs))
     for spec in specs:  # load each strategy's compiled code before any period is timed
         track(tf.robot, spec.build(tf.settings), first.start, warm, tf.settings)
     for case in tf.cases:

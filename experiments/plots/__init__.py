@@ -8,6 +8,11 @@
 * :mod:`.style` — colours, labels, saving.
 """
 
+# ruff: noqa: E402 - the imports below come after the check of the extra
+from ckik_qp.extras import require
+
+require("matplotlib", "plots", "figures")  # before the modules below import it
+
 from experiments.plots.case import KINDS, CaseOverview, plot_case_overview, write_case_figures
 from experiments.plots.errors import ErrorPlot, ErrorSeries, Rise, largest_rise_of, plot_errors
 from experiments.plots.manipulator import ManipulatorDrawing, PosePlot, draw_manipulator, plot_poses

@@ -27,7 +27,6 @@ import math
 import multiprocessing
 import os
 import signal
-import sys
 import threading
 import time
 from abc import ABC, abstractmethod
@@ -39,11 +38,13 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
-from tqdm import tqdm
-
+from ckik_qp.compiled.precompile import precompile
 from ckik_qp.exceptions import CkikError, InvalidInput
+from ckik_qp.ik.engine import kernels_of
+from ckik_qp.ik.strategy import Strategy
 from experiments.config.sweep import SweepConfig
 from experiments.sweeps.engine import Job, TrialInput, describe_exception, error_row, run_batch
+from experiments.sweeps.progress import progress_for
 from experiments.sweeps.store import Store, TrialRow
 
 #: An engine runs one job and returns one row per trial (see :mod:`experiments.sweeps.engine`).
@@ -349,6 +350,9 @@ class DaskCluster(Executor):
     """
 
     def __init__(self, scheduler: Any) -> None:
+        from ckik_qp.extras import require
+
+        require("distributed", "dask", "Dask sweeps (--scheduler)")
         from dask.distributed import Client
 
         if isinstance(scheduler, str):
@@ -451,7 +455,8 @@ def run_sweep(
         out: Output folder (created if missing).
         workers: Local worker processes (default: the CPUs available; 0: in this process).
         scheduler: A Dask scheduler address or ``Client``; overrides ``workers``.
-        quiet: No progress bar (it is also off when stderr is not a terminal).
+        quiet: No progress display (else a bar on a terminal, progress lines in a log:
+            :mod:`experiments.sweeps.progress`).
         chunk_size: Trials per job (default :func:`default_chunk_size`).
         engine: The function that runs a job (default :func:`~experiments.sweeps.engine.run_batch`, the
             batched lockstep engine; :func:`~experiments.sweeps.engine.run_chunk` runs trials one by one).
@@ -483,28 +488,19 @@ def run_sweep(
             todo = sum(len(j.trials) for j in jobs)
             skipped = total - todo
             counts = {"rows": 0, "errors": 0}
-            bar = tqdm(
-                total=total,
-                initial=skipped,
-                unit="trial",
-                desc=config.name,
-                file=sys.stderr,
-                dynamic_ncols=True,
-                disable=quiet or not sys.stderr.isatty(),
-            )
+            precompile(kernels_of(_strategies(jobs)))  # once here, not in every worker
+            progress = progress_for(config.name, total, skipped, quiet=quiet)
 
             def emit(job: Job, rows: list[TrialRow]) -> None:
                 rows = _complete(job, rows)
                 counts["rows"] += store.write(rows)
                 counts["errors"] += sum(r.failure == "error" for r in rows)
-                bar.update(len(rows))
-                if counts["errors"]:
-                    bar.set_postfix(errors=counts["errors"], refresh=False)
+                progress.update(len(rows), counts["errors"])
 
             try:
                 executor.execute(jobs, engine, emit)
             finally:
-                bar.close()
+                progress.close()
         finally:
             store.close()
     finally:
@@ -519,6 +515,22 @@ def run_sweep(
         elapsed_s=time.perf_counter() - t0,
         executor=executor.description,
     )
+
+
+def _strategies(jobs: Iterable[Job]) -> list[Strategy]:
+    """One instance of each distinct strategy configuration of ``jobs`` (those that can be built).
+
+    A strategy that cannot be built is skipped here: its jobs store the error as their rows.
+    """
+    out: dict[tuple[str, str, float], Strategy] = {}
+    for job in jobs:
+        key = (job.strategy.label, repr(sorted(job.strategy.params.items())), job.settings.damping)
+        if key not in out:
+            try:
+                out[key] = job.strategy.build(job.settings)
+            except Exception:  # the job's own run stores this error in its rows
+                continue
+    return list(out.values())
 
 
 def _complete(job: Job, rows: list[TrialRow]) -> list[TrialRow]:

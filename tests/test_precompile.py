@@ -1,0 +1,158 @@
+"""Compiling ahead of use: parallel precompilation, the probe of the cache, constants typed once."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import pytest
+
+import solvers
+from ckik_qp.compiled import precompile as pc
+from ckik_qp.compiled.jit import HAVE_NUMBA, jit
+from ckik_qp.exceptions import InvalidInput
+from ckik_qp.ik.engine import LOOP, kernels_of
+
+ROOT = Path(__file__).resolve().parent.parent
+
+
+class FakeKernel:
+    """A Compilable that records its compilations (no numba involved)."""
+
+    def __init__(self, name: str, cached: bool = False) -> None:
+        self.name = name
+        self.cached = cached
+        self.compiles = 0
+
+    def is_cached(self) -> bool:
+        return self.cached
+
+    def compile(self) -> None:
+        self.compiles += 1
+        self.cached = True
+
+
+def test_makespan_is_the_longest_lane_of_longest_first_scheduling() -> None:
+    assert pc.makespan([10, 8, 6, 4], 2) == 14
+    assert pc.makespan([10, 8, 6, 4], 1) == 28
+    assert pc.makespan([3], 4) == 3
+    assert pc.makespan([], 2) == 0
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
+def test_precompile_compiles_only_what_the_cache_lacks_and_announces_it(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    a, b, c = FakeKernel("m:a"), FakeKernel("m:b", cached=True), FakeKernel("m:c")
+    lines: list[str] = []
+    report = pc.precompile([a, b, c, a], workers=1, announce=lines.append)
+    assert (a.compiles, b.compiles, c.compiles) == (1, 0, 1)
+    assert report.compiled == ("m:a", "m:c") and report.cached == ("m:b",) and report.workers == 1
+    assert len(lines) == 1
+    assert "compiling 2 kernels (a, c) in this process, roughly 20 s" in lines[0]
+    times = json.loads((tmp_path / pc.TIMES_FILE).read_text())
+    assert set(times) == {"m:a", "m:c"}
+    # The next estimate uses the recorded times; a warm cache announces nothing.
+    assert pc.recorded_times()["m:a"] == times["m:a"]
+    again = pc.precompile([a, b, c], workers=1, announce=lines.append)
+    assert again.compiled == () and len(lines) == 1
+
+
+@pytest.mark.parametrize("workers", [0, -1, 1.5, True, "2"])
+def test_precompile_rejects_a_bad_worker_count(workers) -> None:
+    with pytest.raises(InvalidInput, match=r"workers.*positive integer"):
+        pc.precompile([], workers=workers)
+
+
+def test_kernels_of_lists_the_loop_once_and_each_compiled_step() -> None:
+    strategies = [solvers.create(n) for n in solvers.available()] * 2
+    kernels = kernels_of(strategies)
+    names = [k.name for k in kernels]
+    assert names[0] == LOOP.name and len(names) == len(set(names))
+    steps = {s.compiled_step().kernel.name for s in strategies if s.compiled_step() is not None}
+    assert set(names[1:]) == steps
+    assert all(isinstance(k, pc.Compilable) and pc.importable(k) for k in kernels)
+    assert kernels_of([solvers.create({"name": "hqp", "backend": "osqp"})]) == []  # the Python loop only
+
+
+def test_a_kernel_made_inside_a_function_is_not_importable() -> None:
+    from ckik_qp.ik.compiled_step import step_kernel
+
+    @step_kernel()
+    def local_step(q, J, v, w, lower, upper, qd_max, dt, params, state, ws, qd, held):  # pragma: no cover
+        return 1.0
+
+    assert not pc.importable(local_step)
+    assert pc.importable(solvers.create("drm").compiled_step().kernel)
+
+
+def _add(a: float, k: int) -> float:
+    return a + k
+
+
+_add_jit = jit(_add)
+
+
+def _twice(a: float) -> float:
+    return _add_jit(a, 1) + _add_jit(a, 2) + _add_jit(a, 3)
+
+
+_twice_jit = jit(_twice)
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="numba's specialisation on constants is what is tested")
+def test_a_helper_called_with_different_constants_compiles_once() -> None:
+    assert _twice_jit(1.0) == 9.0
+    assert len(_add_jit.signatures) == 1  # not one per literal 1, 2, 3
+
+
+_PLUGIN = """
+from ckik_qp.ik.compiled_step import step_kernel
+
+
+@step_kernel()
+def {name}(q, J, v, w, lower, upper, qd_max, dt, params, state, ws, qd, held):
+    for i in range(q.shape[0]):
+        qd[i] = {value}
+        held[i] = False
+    return 1.0
+"""
+
+_DRIVER = """
+import json, sys
+sys.path.insert(0, sys.argv[1])
+from ckik_qp.compiled.precompile import precompile
+import plugin_a, plugin_b
+kernels = [plugin_a.step_a, plugin_b.step_b]
+report = precompile(kernels, workers=2, announce=None)
+print(json.dumps({"compiled": sorted(report.compiled), "workers": report.workers,
+                  "cached_after": [k.is_cached() for k in kernels]}))
+"""
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="compiles in worker processes")
+def test_precompile_compiles_in_worker_processes_and_later_processes_load_the_cache(tmp_path: Path) -> None:
+    pkg = tmp_path / "src"
+    pkg.mkdir()
+    (pkg / "plugin_a.py").write_text(_PLUGIN.format(name="step_a", value=1.0))
+    (pkg / "plugin_b.py").write_text(_PLUGIN.format(name="step_b", value=2.0))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(ROOT)}
+
+    def run() -> dict:
+        out = subprocess.run(
+            [sys.executable, "-c", textwrap.dedent(_DRIVER), str(pkg)],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=600,
+            check=True,
+        )
+        return json.loads(out.stdout.strip().splitlines()[-1])
+
+    first = run()
+    assert first == {"compiled": ["plugin_a:step_a", "plugin_b:step_b"], "workers": 2, "cached_after": [True, True]}
+    second = run()
+    assert second == {"compiled": [], "workers": 0, "cached_after": [True, True]}
