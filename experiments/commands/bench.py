@@ -58,7 +58,9 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 def run(args: argparse.Namespace) -> int:
     import solvers
     from ckik_qp import validation as val
+    from ckik_qp.compiled.precompile import precompile
     from ckik_qp.exceptions import InvalidInput
+    from ckik_qp.ik.engine import kernels_of
     from ckik_qp.ik.settings import MAX_ITERATIONS_LIMIT
     from ckik_qp.qp import check_backend
     from experiments.bench.loop import (
@@ -85,6 +87,7 @@ def run(args: argparse.Namespace) -> int:
         val.real("--regularization", args.regularization, minimum=0.0, strict=True)
     for b in args.backend or []:
         check_backend(b, "--backend")
+    precompile(kernels_of(solvers.create(n) for n in names))  # compiling is not what the sections time
     out: dict[str, Any] = {
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
         "python": platform.python_version(),
