@@ -13,6 +13,7 @@ import pytest
 
 import solvers
 from ckik_qp.compiled import precompile as pc
+from ckik_qp.compiled.cache import cache_dir
 from ckik_qp.compiled.jit import HAVE_NUMBA, jit
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.engine import LOOP, kernels_of
@@ -100,13 +101,18 @@ def _twice(a: float) -> float:
     return _add_jit(a, 1) + _add_jit(a, 2) + _add_jit(a, 3)
 
 
-_twice_jit = jit(_twice)
-
-
 @pytest.mark.skipif(not HAVE_NUMBA, reason="numba's specialisation on constants is what is tested")
-def test_a_helper_called_with_different_constants_compiles_once() -> None:
-    assert _twice_jit(1.0) == 9.0
-    assert len(_add_jit.signatures) == 1  # not one per literal 1, 2, 3
+def test_a_helper_called_with_different_constants_compiles_once(tmp_path: Path, monkeypatch) -> None:
+    # Fresh dispatchers and an empty cache, so that the helper is really compiled.
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    cache_dir.cache_clear()
+    try:
+        helper = jit(_add)
+        monkeypatch.setitem(globals(), "_add_jit", helper)  # what the caller's compiled code will call
+        assert jit(_twice)(1.0) == 9.0
+        assert len(helper.signatures) == 1  # not one per literal 1, 2, 3
+    finally:
+        cache_dir.cache_clear()
 
 
 _PLUGIN = """
