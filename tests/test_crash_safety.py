@@ -194,3 +194,44 @@ def test_a_worker_killed_again_while_its_trial_runs_alone_still_loses_nothing(tm
     assert marker.read_text() == "2"  # killed in the pool, then alone, then it ran
     assert summary.computed == TOTAL and summary.errors == 0
     pd.testing.assert_frame_equal(_rows(load_trials(tmp_path / "out")), _rows(reference))
+
+
+# ------------------------------------------------- a parent killed but not yet reaped (a zombie)
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc to see a zombie")
+def test_process_alive_counts_a_zombie_as_dead():
+    from experiments.sweeps.runner import process_alive
+
+    child = subprocess.Popen([sys.executable, "-c", "pass"])
+    try:
+        deadline = time.monotonic() + 30
+        while (_stat(child.pid) or ["?"])[0] != "Z" and time.monotonic() < deadline:
+            time.sleep(0.01)  # exited but not reaped: a zombie
+        assert _stat(child.pid)[0] == "Z"
+        assert not process_alive(child.pid)
+        os.kill(child.pid, 0)  # what the old watchdog asked: it succeeds on a zombie
+    finally:
+        child.wait()
+    assert process_alive(os.getpid())
+    assert not process_alive(child.pid)  # reaped: gone
+
+
+@pytest.mark.skipif(not Path("/proc/self/stat").exists(), reason="needs Linux /proc to find the worker processes")
+def test_a_supervisor_reading_the_pipes_of_a_killed_unreaped_sweep_never_deadlocks(tmp_path):
+    """SIGKILL the sweep, then ``communicate()`` before reaping it: every worker must exit and close the pipes."""
+    cfg = tmp_path / "crash.yaml"
+    cfg.write_text(CONFIG)
+    out = tmp_path / "out"
+    args = ["sweep", str(cfg), "--out", str(out), "--workers", "2", "--chunk-size", "1", "--engine", "loop"]
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "experiments.cli", *args], cwd=ROOT, stderr=subprocess.PIPE, stdout=subprocess.PIPE
+    )
+    try:
+        assert _wait(lambda: _count(out / "sweep.sqlite") >= 3 and len(_workers(proc.pid)) == 2, proc, 180)
+        workers = _workers(proc.pid)
+        os.kill(proc.pid, signal.SIGKILL)  # not reaped: communicate() reads the pipes first
+        proc.communicate(timeout=60)  # EOF only once every process holding the pipes has exited
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+        proc.wait()
+    assert not any(_alive(p) for p in workers)

@@ -181,11 +181,35 @@ class InProcess(Executor):
             emit(job, rows)
 
 
+def process_alive(pid: int) -> bool:
+    """Whether process ``pid`` is running: it exists and, where ``/proc`` tells, is not a zombie.
+
+    ``os.kill(pid, 0)`` alone succeeds on a zombie: a parent killed with SIGKILL
+    whose own parent has not reaped it yet (a supervisor that reads its pipes
+    before it waits), which would keep the workers, and so the pipes, open.
+    """
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    except PermissionError:  # exists, owned by another user
+        pass
+    try:
+        stat = Path(f"/proc/{pid}/stat").read_text()
+    except FileNotFoundError:
+        return False
+    except OSError:  # no /proc on this system: trust os.kill
+        return True
+    fields = stat.rpartition(")")[2].split()  # after "pid (command)": the state letter first
+    return not fields or fields[0] not in ("Z", "X")
+
+
 def _worker_init(parent: int) -> None:
     """Worker start-up: leave Ctrl-C to the parent, and exit if the parent dies.
 
     A parent killed with SIGKILL cannot stop its pool; without the watchdog its
-    workers would finish their job and then wait for work forever.
+    workers would finish their job and then wait for work forever. The parent
+    counts as dead once it is a zombie (:func:`process_alive`).
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     ppid = os.getppid()
@@ -193,11 +217,7 @@ def _worker_init(parent: int) -> None:
     def watch() -> None:
         while True:
             time.sleep(0.5)
-            try:
-                os.kill(parent, 0)
-            except ProcessLookupError:
-                os._exit(1)
-            if os.getppid() != ppid:
+            if not process_alive(parent) or os.getppid() != ppid:
                 os._exit(1)
 
     threading.Thread(target=watch, name="ckik-parent-watchdog", daemon=True).start()
