@@ -102,3 +102,22 @@ def test_module_entry_point():
         check=True,
     ).stdout
     np.testing.assert_allclose(json.loads(out)["position"], [0, 0, 140])
+
+
+def test_json_output_is_strict_json_with_non_finite_numbers_as_null(tmp_path, capsys):
+    """A target at 1e308 makes the position error infinite; ``--json`` must not print ``Infinity``."""
+    case = tmp_path / "far.yaml"
+    case.write_text(
+        "robot: paper\nsettings: {max_iterations: 5}\nstrategies: [drm]\ncases:\n  - name: far\n"
+        "    start: [100, 0, 0.5, 0, 0.5, 0]\n"
+        "    target: {position: [1e308, 0, 0], rotation: [[1, 0, 0], [0, 1, 0], [0, 0, 1]]}\n"
+    )
+    assert main(["run", str(case), "--json"]) == 0
+    out = capsys.readouterr().out
+    assert "Infinity" not in out and "NaN" not in out
+
+    def reject(token: str) -> None:
+        raise ValueError(f"non-standard JSON token {token}")
+
+    (record,) = json.loads(out, parse_constant=reject)
+    assert record["position_error"] is None and record["converged"] is False

@@ -264,3 +264,17 @@ def test_cli_reports_a_bad_config_in_one_line(tmp_path, capsys):
     err = capsys.readouterr().err.strip()
     assert err == "ckik sweep: error: trials: got 'ten', expected input should be a valid integer"
     assert not (tmp_path / "out").exists()  # nothing is created for a config that does not validate
+
+
+def test_the_seed_is_bounded_by_what_the_store_can_keep(tmp_path):
+    """2^63 used to pass validation and crash after the first chunk (SQLite INTEGER is signed 64-bit)."""
+    text = "name: s\nrobot: paper\nstrategies: [drm]\nsampler: {kind: uniform}\ntrials: 2\nseed: %d\n"
+    with pytest.raises(InvalidInput, match=r"^seed: got 9223372036854775808, expected .*9223372036854775807"):
+        _parse(text % 2**63)
+    from experiments.sweeps.runner import run_sweep
+    from experiments.sweeps.store import load_trials
+
+    summary = run_sweep(_parse(text % (2**63 - 1)), tmp_path, workers=0, quiet=True)
+    assert summary.computed == 2 and summary.errors == 0
+    trials = load_trials(tmp_path)
+    assert len(trials) == 2 and (trials["seed"] == 2**63 - 1).all()

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import json
+import math
 import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -44,9 +45,25 @@ def output_folder(value: str | Path, field: str = "--out") -> Path:
     return p
 
 
+def finite_json(obj: Any) -> Any:
+    """``obj`` with every non-finite float (``inf``, ``-inf``, ``nan``) replaced by ``None``.
+
+    JSON has no Infinity or NaN (RFC 8259); ``json.dump`` would write them as the
+    non-standard tokens ``Infinity`` and ``NaN``, which strict parsers reject. A
+    non-finite number is printed as ``null``, as JavaScript's ``JSON.stringify`` does.
+    """
+    if isinstance(obj, float):
+        return obj if math.isfinite(obj) else None
+    if isinstance(obj, dict):
+        return {k: finite_json(v) for k, v in obj.items()}
+    if isinstance(obj, list | tuple):
+        return [finite_json(v) for v in obj]
+    return obj
+
+
 def print_json(obj: Any) -> None:
-    """Print ``obj`` as indented JSON to stdout."""
-    json.dump(obj, sys.stdout, indent=2)
+    """Print ``obj`` as indented, strict JSON to stdout (non-finite numbers as ``null``: :func:`finite_json`)."""
+    json.dump(finite_json(obj), sys.stdout, indent=2, allow_nan=False)
     sys.stdout.write("\n")
 
 

@@ -14,7 +14,7 @@ was expected; the full description with examples is ``docs/sweeps.md``)::
       strategy.damping: [1.0e-6, 1.0e-4]     # strategy.<parameter>: every strategy that has it
       settings.dt: [1.0e-3, 5.0e-4]          # settings.<field>
     sampler: {kind: near_limit, count: [1, 2]}   # uniform | near_limit | file (experiments/samplers)
-    seed: 0                       # integer >= 0; pairs depend only on (seed, trial)
+    seed: 0                       # integer in [0, 2^63 - 1]; pairs depend only on (seed, trial)
     trials: 1000                  # pairs; default for the file sampler: every pair of the file
 
 A grid point sets ``settings.<field>`` for every strategy and ``strategy.<parameter>``
@@ -53,6 +53,8 @@ GRID_SCOPES = ("settings", "strategy")
 #: Most trials of one sweep: the pairs are drawn up front (about 1 kB each), so more
 #: would exhaust memory before the first trial ran.
 MAX_TRIALS = 1_000_000
+#: Largest seed: the store keeps it as a signed 64-bit SQLite integer.
+MAX_SEED = 2**63 - 1
 
 
 class SweepSpec(StrictModel):
@@ -65,7 +67,7 @@ class SweepSpec(StrictModel):
     strategies: list[str | dict[str, Any]] | None = None
     grid: dict[str, Annotated[list[Any], Field(min_length=1)]] = Field(default_factory=dict)
     sampler: dict[str, Any]
-    seed: int = Field(0, ge=0)
+    seed: int = Field(0, ge=0, le=MAX_SEED)
     trials: int | None = Field(None, ge=1, le=MAX_TRIALS)
 
 
