@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import functools
 import os
+import re
 import signal
 import sqlite3
 import subprocess
@@ -235,3 +236,43 @@ def test_a_supervisor_reading_the_pipes_of_a_killed_unreaped_sweep_never_deadloc
             proc.kill()
         proc.wait()
     assert not any(_alive(p) for p in workers)
+
+
+# ------------------------------------------------------------------------ a full disk
+@pytest.fixture
+def small_tmpfs(tmp_path):
+    """A 224 KiB tmpfs (root only: `.ci/run` runs as root), grown to 16 MiB by calling the returned function."""
+    mount = tmp_path / "tmpfs"
+    mount.mkdir()
+    made = subprocess.run(["mount", "-t", "tmpfs", "-o", "size=224k", "tmpfs", str(mount)], capture_output=True)
+    if made.returncode != 0:
+        pytest.skip(f"cannot mount a tmpfs here (needs root): {made.stderr.decode().strip()}")
+
+    def grow() -> None:
+        subprocess.run(["mount", "-o", "remount,size=16m", str(mount)], check=True)
+
+    yield mount, grow
+    subprocess.run(["umount", str(mount)], check=False)
+
+
+def test_a_full_disk_is_one_line_and_the_resumed_store_equals_an_uninterrupted_run(small_tmpfs, reference, capsys):
+    mount, grow = small_tmpfs
+    cfg = mount.parent / "crash.yaml"
+    cfg.write_text(CONFIG)
+    out = mount / "out"
+    args = ["sweep", str(cfg), "--out", str(out), "--workers", "0", "--engine", "loop", "--chunk-size", "1"]
+    assert main([*args, "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1, err
+    assert re.fullmatch(
+        r"ckik sweep: error: cannot write .*sweep\.sqlite: database or disk is full \(SQLITE_FULL\); the rows "
+        r"stored before are intact: free some space and run the same command to resume\n",
+        err,
+    ), err
+    stored = _count(out / "sweep.sqlite")
+    assert 0 < stored < TOTAL, stored  # the disk filled mid-way
+    grow()  # space comes back
+    assert main([*args, "--quiet"]) == 0
+    df = load_trials(out)
+    assert len(df) == TOTAL and (df["failure"] != "error").all()
+    pd.testing.assert_frame_equal(_rows(df), _rows(reference))

@@ -42,7 +42,7 @@ from typing import Any
 
 import pandas as pd
 
-from ckik_qp.exceptions import InvalidInput
+from ckik_qp.exceptions import CkikError, InvalidInput
 
 SCHEMA_VERSION = 1
 #: File name of the database inside the output folder.
@@ -225,6 +225,27 @@ def _float_or_none(x: float) -> float | None:
     return None if isinstance(x, float) and math.isnan(x) else x
 
 
+#: Primary SQLite result codes of a write the file system refused: SQLITE_IOERR (10), SQLITE_FULL (13).
+_WRITE_FAILURES = (10, 13)
+
+
+class StoreError(CkikError):
+    """SQLite could not write the store (disk full, I/O error); every transaction committed before is intact.
+
+    Attributes:
+        path: The database file.
+        reason: SQLite's message and result code name.
+    """
+
+    def __init__(self, path: Path, error: sqlite3.OperationalError) -> None:
+        self.path = path
+        self.reason = f"{error} ({getattr(error, 'sqlite_errorname', 'SQLITE_ERROR')})"
+        super().__init__(
+            f"cannot write {path}: {self.reason}; the rows stored before are intact: "
+            "free some space and run the same command to resume"
+        )
+
+
 class Store:
     """The SQLite database of one output folder.
 
@@ -288,14 +309,27 @@ class Store:
 
     @contextmanager
     def transaction(self) -> Iterator[sqlite3.Connection]:
-        """One ``BEGIN IMMEDIATE ... COMMIT`` (rolled back if the block raises)."""
-        self.conn.execute("BEGIN IMMEDIATE")
+        """One ``BEGIN IMMEDIATE ... COMMIT`` (rolled back if the block raises).
+
+        Raises:
+            StoreError: SQLite could not write the file (disk full, I/O error);
+                nothing of this transaction is stored, everything before it is.
+        """
         try:
-            yield self.conn
-        except BaseException:
-            self.conn.execute("ROLLBACK")
+            self.conn.execute("BEGIN IMMEDIATE")
+            try:
+                yield self.conn
+            except BaseException:
+                if self.conn.in_transaction:  # SQLite already rolled back after some errors
+                    self.conn.execute("ROLLBACK")
+                raise
+            self.conn.execute("COMMIT")
+        except sqlite3.OperationalError as e:
+            if getattr(e, "sqlite_errorcode", None) is not None and e.sqlite_errorcode & 0xFF in _WRITE_FAILURES:
+                if self.conn.in_transaction:
+                    self.conn.execute("ROLLBACK")
+                raise StoreError(self.path, e) from None
             raise
-        self.conn.execute("COMMIT")
 
     # ------------------------------------------------------------ sweeps
     def register_sweep(
