@@ -10,6 +10,17 @@ from __future__ import annotations
 from typing import Any
 
 
+def printable(text: str) -> str:
+    """``text`` with every non-printable character (a newline, an escape) written as its Python escape.
+
+    Field names come from the user's files (a YAML key may be ``"\\n"``); the
+    message must stay one line and must not send control sequences to a terminal.
+    """
+    if text.isprintable():
+        return text
+    return "".join(c if c.isprintable() else repr(c)[1:-1] for c in text)
+
+
 class CkikError(Exception):
     """Base class of every exception raised on purpose by ckik-qp."""
 
@@ -30,7 +41,7 @@ class InvalidInput(CkikError, ValueError):
         self.field = field
         self.value = value
         self.expected = expected
-        super().__init__(f"{field}: got {_short_repr(value)}, expected {expected}")
+        super().__init__(f"{printable(field)}: got {_short_repr(value)}, expected {expected}")
 
 
 class UnknownName(InvalidInput, KeyError):

@@ -183,7 +183,10 @@ _SHAPES: dict[str, tuple[str, str]] = {
     "syntax": ("syntax", r"syntax\.yaml:\d+: got '<YAML syntax>', expected valid YAML \("),
     "duplicate-key": ("duplicate", r"duplicate\.yaml:\d+: got '<YAML syntax>', .*found duplicate key 'settings'"),
     "deep-nesting": ("deep", r"deep\.yaml: got '<YAML nesting>', expected YAML nested less deeply"),
-    "alias-bomb": ("bomb", r"bomb\.yaml: got '<YAML aliases>', expected a document that expands to at most 1000000"),
+    "alias-bomb": (
+        "bomb",
+        r"bomb\.yaml: got '<YAML document>', expected a document of at most 1000000 values \(aliases expanded\)",
+    ),
     "alias-self": ("selfref", r"selfref\.yaml: got '<YAML alias>', expected a document without self-referencing"),
 }
 for _cmd, _argv in _LOADERS.items():
@@ -578,12 +581,12 @@ _ARGS: list[tuple[str, Argv, str]] = [
     (
         "sweep-scheduler-malformed",
         lambda f: ["sweep", f.sweep, "--out", str(f.root / "d1"), "--scheduler", "localhost"],
-        r"--scheduler: got 'localhost', expected the address of a running Dask scheduler \(ValueError: missing port",
+        r"--scheduler: got 'localhost', expected a Dask scheduler address such as tcp://HOST:PORT \(port 1-65535",
     ),
     (
         "sweep-scheduler-scheme",
         lambda f: ["sweep", f.sweep, "--out", str(f.root / "d2"), "--scheduler", "xyz://host:1"],
-        r"--scheduler: got 'xyz://host:1', expected the address .*\(ValueError: unknown address scheme 'xyz'",
+        r"--scheduler: got 'xyz://host:1', expected a Dask scheduler address .*schemes tcp, tls, ws, wss, ucx",
     ),
     (
         "sweep-out-is-a-file",
@@ -730,7 +733,7 @@ _ARGS: list[tuple[str, Argv, str]] = [
     ("reproduce-option", lambda f: ["reproduce", "--fast"], r"^ckik: error: unrecognized arguments: --fast"),
     ("bench-backend", lambda f: ["bench", "--backend", "gurobi"], r"--backend: got 'gurobi', expected one of 'daqp'"),
     ("bench-section", lambda f: ["bench", "--section", "all"], r"argument --section: invalid choice: 'all'"),
-    ("bench-batch", lambda f: ["bench", "--batch", "0"], r"--batch: got 0, expected a batch size >= 1"),
+    ("bench-batch", lambda f: ["bench", "--batch", "0"], r"--batch: got 0, expected a batch size in \[1, 1000000\]"),
     (
         "bench-max-iterations",
         lambda f: ["bench", "--max-iterations", "-5"],

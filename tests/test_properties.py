@@ -354,7 +354,12 @@ def _via_yaml(doc: Any) -> Any:
 @given(st.sampled_from(["case", "sweep", "track"]), documents)
 def test_random_yaml_documents_raise_only_project_errors(kind, doc):
     _only_project_errors(kind, doc)
-    _only_project_errors(kind, _via_yaml(doc))
+    try:
+        again = _via_yaml(doc)  # reading the text back may itself refuse it (a control character)
+    except CkikError as e:
+        assert str(e).startswith("fuzz.yaml") and "\n" not in str(e)
+        return
+    _only_project_errors(kind, again)
 
 
 @FUZZ

@@ -17,6 +17,7 @@ literal form is available as ``"constant"``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 from typing import Any, NamedTuple
 
@@ -72,9 +73,26 @@ class Target:
 
     @classmethod
     def from_axis_angle(cls, position: ArrayLike, axis_angle: ArrayLike) -> Target:
-        """A target from a position (mm) and a rotation vector (axis times angle, rad)."""
+        """A target from a position (mm) and a rotation vector (axis times angle, rad).
+
+        Raises:
+            InvalidInput: The rotation vector's norm (the angle) exceeds
+                :data:`MAX_ROTATION_ANGLE`: far beyond one turn, ``sin`` and ``cos`` of
+                it keep no correct digit of the rotation meant.
+        """
         r = val.vector("target.axis_angle", axis_angle, 3)
+        angle = math.hypot(*(float(x) for x in r))  # no overflow for components up to 1e308
+        if not angle <= MAX_ROTATION_ANGLE:
+            raise InvalidInput(
+                "target.axis_angle",
+                [float(x) for x in r],
+                f"a rotation vector (unit axis times angle) of norm at most {MAX_ROTATION_ANGLE:g} rad",
+            )
         return cls(val.vector("target.position", position, 3), exp_so3(r))
+
+
+#: Largest angle of a rotation vector, rad (about 16 000 turns).
+MAX_ROTATION_ANGLE = 1e5
 
 
 class PoseError(NamedTuple):

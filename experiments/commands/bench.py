@@ -27,6 +27,8 @@ from experiments.commands.common import print_json
 
 #: The QP backends ckik-qp supports (:data:`ckik_qp.qp.BACKENDS`; a test keeps the two equal).
 SUPPORTED_BACKENDS = ("daqp", "activeset", "proxqp", "osqp", "quadprog", "clarabel", "cvxpy")
+#: Largest ``--batch`` (the memory of a batch grows linearly with it).
+MAX_BATCH = 1_000_000
 #: The case file of the backends section (as :data:`experiments.bench.qp.TABLE3_CONFIG`).
 TABLE3_CONFIG = "paper_table3.yaml"
 
@@ -79,8 +81,8 @@ def run(args: argparse.Namespace) -> int:
         solvers.REGISTRY.get(n, "--strategy")
     sizes = args.batch or [1, 10, 100, 1000]
     for b in sizes:
-        if b < 1:
-            raise InvalidInput("--batch", b, "a batch size >= 1")
+        if not 1 <= b <= MAX_BATCH:
+            raise InvalidInput("--batch", b, f"a batch size in [1, {MAX_BATCH}]")
     if args.max_iterations is not None:  # checked before any section runs, under the option's name
         val.integer("--max-iterations", args.max_iterations, minimum=0, maximum=MAX_ITERATIONS_LIMIT)
     if args.regularization is not None:

@@ -61,16 +61,47 @@ _Loader.add_implicit_resolver(
 MAX_EXPANDED_VALUES = 1_000_000
 
 
-def _expanded_size(data: Any, source: str) -> int:
-    """Number of values in ``data`` with every alias expanded (memoised, so linear in the distinct nodes).
+#: Largest YAML document, in bytes. PyYAML parses about 10 000 values a second in
+#: pure Python, so a multi-megabyte document would take minutes only to be
+#: rejected; the shipped configs are under 2 KB. Bulk data (pairs, recorded paths)
+#: belongs in CSV files (``sampler: {kind: file}``).
+MAX_DOCUMENT_BYTES = 256 * 1024
+#: Control characters a string may contain: tab and line breaks (block scalars).
+_ALLOWED_CONTROLS = frozenset("\t\n\r")
+
+
+def _control_character(text: str) -> str | None:
+    """The first control character (C0, DEL or C1) of ``text`` other than tab and line breaks, or ``None``."""
+    for ch in text:
+        code = ord(ch)
+        if (code < 0x20 or 0x7F <= code <= 0x9F) and ch not in _ALLOWED_CONTROLS:
+            return ch
+    return None
+
+
+def _check_document(data: Any, source: str) -> int:
+    """Check every node of ``data``; return the number of values with every alias expanded.
+
+    The count is memoised per node, so it is linear in the distinct nodes.
 
     Raises:
-        InvalidInput: The document refers to itself, or expands beyond :data:`MAX_EXPANDED_VALUES`.
+        InvalidInput: The document refers to itself, expands beyond
+            :data:`MAX_EXPANDED_VALUES`, or a string holds a control character
+            (an escape such as ``"\\x1b[31m"`` would reach the terminal).
     """
     sizes: dict[int, int] = {}
     open_nodes: set[int] = set()
 
-    def size(node: Any) -> int:
+    def size(node: Any, where: str) -> int:
+        if isinstance(node, str):
+            bad = _control_character(node)
+            if bad is not None:
+                raise InvalidInput(
+                    f"{source}, {where}" if where else source,
+                    node,
+                    f"text without control characters (found U+{ord(bad):04X}; tab and newlines are fine)",
+                )
+            return 1
         if not isinstance(node, (dict, list)):
             return 1
         key = id(node)
@@ -79,32 +110,45 @@ def _expanded_size(data: Any, source: str) -> int:
         if key in open_nodes:
             raise InvalidInput(source, "<YAML alias>", "a document without self-referencing aliases")
         open_nodes.add(key)
-        children = [*node.keys(), *node.values()] if isinstance(node, dict) else node
-        total = 1 + sum(size(c) for c in children)
+        if isinstance(node, dict):
+            dot = "." if where else ""
+            total = 1 + sum(
+                size(k, f"{where}{dot}{k} (the key)") + size(v, f"{where}{dot}{k}") for k, v in node.items()
+            )
+        else:
+            total = 1 + sum(size(v, f"{where}[{i}]") for i, v in enumerate(node))
         open_nodes.discard(key)
         if total > MAX_EXPANDED_VALUES:
             raise InvalidInput(
                 source,
-                "<YAML aliases>",
-                f"a document that expands to at most {MAX_EXPANDED_VALUES} values with its aliases followed",
+                "<YAML document>",
+                f"a document of at most {MAX_EXPANDED_VALUES} values (aliases expanded)",
             )
         sizes[key] = total
         return total
 
-    return size(data)
+    return size(data, "")
 
 
 def parse_yaml(text: str, source: str = "<string>") -> Any:
     """Parse YAML text; syntax errors become :class:`InvalidInput` naming ``source``.
 
     Raises:
-        InvalidInput: A syntax error, a duplicate key, nesting deeper than Python's recursion
-            limit allows, or aliases that refer to themselves or expand beyond
-            :data:`MAX_EXPANDED_VALUES` values.
+        InvalidInput: A document over :data:`MAX_DOCUMENT_BYTES`, a syntax error, a
+            duplicate key, nesting deeper than Python's recursion limit allows, aliases
+            that refer to themselves or expand beyond :data:`MAX_EXPANDED_VALUES`
+            values, or a string with a control character.
     """
+    size = len(text.encode("utf-8", "surrogatepass"))
+    if size > MAX_DOCUMENT_BYTES:
+        raise InvalidInput(
+            source,
+            f"<YAML document of {size} bytes>",
+            f"a document of at most {MAX_DOCUMENT_BYTES} bytes (put bulk data in a CSV file)",
+        )
     try:
         data = yaml.load(text, Loader=_Loader)
-        _expanded_size(data, source)
+        _check_document(data, source)
         return data
     except yaml.YAMLError as e:
         mark = getattr(e, "problem_mark", None)

@@ -37,6 +37,7 @@ from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
+from urllib.parse import urlsplit
 
 from ckik_qp.compiled.precompile import precompile
 from ckik_qp.exceptions import CkikError, InvalidInput
@@ -442,9 +443,43 @@ def max_workers() -> int:
     return MAX_WORKERS_PER_CPU * _cpus()
 
 
+#: Address schemes of Dask's communication layer.
+DASK_SCHEMES = ("tcp", "tls", "ws", "wss", "ucx", "inproc")
+
+
+def check_scheduler_address(address: str, field: str = "--scheduler") -> str:
+    """Return ``address`` if it is a well-formed Dask scheduler address, before any connection is tried.
+
+    ``SCHEME://HOST:PORT`` with a scheme of :data:`DASK_SCHEMES` (``HOST:PORT``
+    alone means ``tcp``) and a port in 1..65535 (``inproc://`` addresses as they are). A malformed address would
+    otherwise wait for Dask's whole connect timeout before failing.
+
+    Raises:
+        InvalidInput: Naming ``field``, the address and the expected form.
+    """
+    expected = (
+        "a Dask scheduler address such as tcp://HOST:PORT (port 1-65535; schemes " + ", ".join(DASK_SCHEMES) + ")"
+    )
+    text = address if "://" in address else f"tcp://{address}"
+    parts = urlsplit(text)
+    if parts.scheme not in DASK_SCHEMES:
+        raise InvalidInput(field, address, expected)
+    if parts.scheme == "inproc":
+        return address
+    try:
+        port = parts.port
+    except ValueError:  # not a number, or outside 0-65535
+        raise InvalidInput(field, address, expected) from None
+    if not parts.hostname or port is None or port == 0 or parts.path not in ("", "/"):
+        raise InvalidInput(field, address, expected)
+    return address
+
+
 def make_executor(workers: int | None = None, scheduler: Any = None) -> Executor:
     """The executor for ``--workers`` / ``--scheduler``."""
     if scheduler is not None:
+        if isinstance(scheduler, str):
+            check_scheduler_address(scheduler)
         return DaskCluster(scheduler)
     if workers is None:
         workers = _cpus()
