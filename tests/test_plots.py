@@ -438,3 +438,25 @@ def test_cli_plot_sweep_errors_are_one_line(sweep_dir, tmp_path, capsys):
     assert main(["plot-sweep", str(tmp_path / "empty"), "--out", str(tmp_path)]) == 2
     assert capsys.readouterr().err.startswith("ckik plot-sweep: error:")
     assert not any(tmp_path.glob("*.png"))
+
+
+def test_different_case_names_never_write_the_same_figure_file(tmp_path):
+    """``a/b`` and ``a-b`` used to share ``case-a-b.png`` (one silently overwrote the other)."""
+    import warnings
+
+    from experiments.commands.plot import write_figures
+    from experiments.config.cases import parse_case_file
+    from experiments.plots.style import file_stems
+
+    names = ["a/b", "a-b", "\u03b2", "中文", "#1"]  # beta, and two CJK characters
+    assert len(set(file_stems(names))) == len(names)
+    assert file_stems(["#1", "#2"]) == ["1", "2"]  # the shipped figure names stay
+    cases = [
+        {"name": n, "start": [100, 0, 0.5, 0, 0.5, 0], "target": {"configuration": [101, 0, 0.5, 0, 0.5, 0]}}
+        for n in names
+    ]
+    cf = parse_case_file({"robot": "paper", "settings": {"max_iterations": 20}, "strategies": ["drm"], "cases": cases})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")  # no "Glyph ... missing from font(s)" for 中文
+        paths = write_figures(cf, tmp_path, kinds=["overview"])
+    assert len(paths) == len(names) == len({p.name for p in paths}) == len(list(tmp_path.iterdir()))

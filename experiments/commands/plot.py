@@ -82,7 +82,7 @@ def write_figures(
         records: Runs of ``cf`` with traces; ``None`` runs the case file.
     """
     from experiments.plots.case import KINDS, case_records, write_case_figures
-    from experiments.plots.style import check_format
+    from experiments.plots.style import check_format, file_stems
     from experiments.runner import run_case_file
 
     fmt = check_format(fmt)
@@ -92,9 +92,10 @@ def write_figures(
     if records is None:
         records = run_case_file(cf, record_trace=True)
     paths: list[Path] = []
-    for case in cf.cases:
+    stems = file_stems([c.name for c in cf.cases])
+    for case, stem in zip(cf.cases, stems, strict=True):
         paths += write_case_figures(
-            cf.robot, cf.settings, case, case_records(records, case.name), out, fmt=fmt, log=log, kinds=kinds
+            cf.robot, cf.settings, case, case_records(records, case.name), out, fmt=fmt, log=log, kinds=kinds, stem=stem
         )
     return paths
 

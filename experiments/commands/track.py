@@ -68,18 +68,21 @@ def run(args: argparse.Namespace) -> int:
     precompile(kernels_of(spec.build(tf.settings) for spec in specs))
     for spec in specs:  # load each strategy's compiled code before any period is timed
         track(tf.robot, spec.build(tf.settings), first.start, warm, tf.settings)
-    for case in tf.cases:
+    stems: list[str] = []
+    if args.plot:
+        from experiments.plots.style import file_stems, save
+        from experiments.plots.tracking import plot_tracking
+
+        stems = file_stems([c.name for c in tf.cases])
+    for i, case in enumerate(tf.cases):
         results = []
         for spec in specs:
             res = track(tf.robot, spec.build(tf.settings), case.start, case.trajectory, tf.settings)
             records.append({"path": case.name, **res.record(), "strategy": spec.label})
             results.append((spec.label, res))
         if args.plot:
-            from experiments.plots.style import save, slug
-            from experiments.plots.tracking import plot_tracking
-
             fig = plot_tracking(case.name, results, tf.settings.dt, log=args.log).figure
-            written.append(save(fig, Path(args.plot) / f"track-{slug(case.name)}.{args.format}", args.format))
+            written.append(save(fig, Path(args.plot) / f"track-{stems[i]}.{args.format}", args.format))
     if args.json:
         print_json(records)
     else:

@@ -1,8 +1,8 @@
 """Every figure of one case: the paper's Fig. 5 / Fig. 6 layout and its panels.
 
 For a case run with every strategy of a case file, :func:`write_case_figures`
-writes into a folder (``<slug>`` is the case name made file-safe, see
-:func:`~experiments.plots.style.slug`):
+writes into a folder (``<slug>`` is the case name made file-safe and distinct, see
+:func:`~experiments.plots.style.file_stems`):
 
 * ``case-<slug>.<fmt>`` — the overview, laid out like the paper's Fig. 5 / 6:
   (a) configuration-variable trajectories, (b) position and orientation errors,
@@ -24,7 +24,7 @@ from ckik_qp.model.robot import Robot
 from experiments.config.cases import Case
 from experiments.plots.errors import ErrorPlot, plot_errors
 from experiments.plots.manipulator import PosePlot, plot_poses, pose_grid
-from experiments.plots.style import Container, new_figure, save, slug, strategy_colors
+from experiments.plots.style import Container, drawable, file_stems, new_figure, save, strategy_colors
 from experiments.plots.trajectories import TrajectoryPlot, plot_trajectories
 from experiments.runner import RunRecord
 
@@ -85,7 +85,7 @@ def plot_case_overview(
     top.suptitle("(a) configuration variables", x=0.01, ha="left", fontweight="bold")
     middle.suptitle("(b) position and orientation errors", x=0.01, ha="left", fontweight="bold")
     bottom.suptitle("(c) start, target and final poses", x=0.01, ha="left", fontweight="bold")
-    fig.suptitle(f"case {case.name}: {', '.join(r.label for r in records)}", fontsize="x-large")
+    fig.suptitle(drawable(f"case {case.name}: {', '.join(r.label for r in records)}"), fontsize="x-large")
     return CaseOverview(fig, traj, errs, poses)
 
 
@@ -99,6 +99,7 @@ def write_case_figures(
     fmt: str = "png",
     log: bool = False,
     kinds: Sequence[str] = KINDS,
+    stem: str | None = None,
 ) -> list[Path]:
     """Write the figures of one case (see the module docstring) and return their paths.
 
@@ -111,12 +112,15 @@ def write_case_figures(
         fmt: ``png``, ``svg`` or ``pdf``.
         log: Logarithmic error axes.
         kinds: Which of :data:`KINDS` to write.
+        stem: File-name stem after ``case-`` (default: the case's own of
+            :func:`~experiments.plots.style.file_stems`; a caller writing several
+            cases passes the stems of all their names, so that no two collide).
     """
     for i, k in enumerate(kinds):
         if k not in KINDS:
             raise InvalidInput(f"kinds[{i}]", k, "one of " + ", ".join(KINDS))
     folder = Path(out)
-    stem = f"case-{slug(case.name)}"
+    stem = f"case-{stem if stem is not None else file_stems([case.name])[0]}"
     colors = strategy_colors([r.label for r in records])
     paths: list[Path] = []
     for kind in kinds:

@@ -27,7 +27,7 @@ from ckik_qp.model.kinematics import backbone, frames
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, new_figure, strategy_colors
+from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, drawable, new_figure, strategy_colors
 from experiments.runner import RunRecord
 
 Role = Literal["start", "target", "final"]
@@ -225,7 +225,7 @@ def plot_poses(
         res = rec.result
         err = f"$\\varepsilon_p$ = {res.position_error:.3g} mm, $\\varepsilon_R$ = {res.orientation_error:.3g} rad"
         head = "converged pose" if res.converged else "pose reached"
-        ax.set_title(f"{label}: {head} after {res.iterations} iterations\n{err}", fontsize="small")
+        ax.set_title(drawable(f"{label}: {head} after {res.iterations} iterations\n{err}"), fontsize="small")
         ax.view_init(elev=elevation, azim=azimuth)
         ax.set_xlabel("x [mm]", fontsize="small")
         ax.set_ylabel("y [mm]", fontsize="small")
@@ -244,6 +244,6 @@ def plot_poses(
         Line2D([], [], color=START_COLOR, lw=2.5, label="start"),
         Line2D([], [], color=TARGET_COLOR, lw=2.5, ls="--", label="target"),
     ]
-    handles += [Line2D([], [], color=colors[r.label], lw=2.5, label=f"final ({r.label})") for r in records]
+    handles += [Line2D([], [], color=colors[r.label], lw=2.5, label=drawable(f"final ({r.label})")) for r in records]
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 6), fontsize="small")
     return PosePlot(fig, tuple(axes), tuple(drawings), limits)

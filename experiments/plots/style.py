@@ -10,6 +10,8 @@ format.
 
 from __future__ import annotations
 
+import functools
+import hashlib
 import io
 import re
 from collections.abc import Sequence
@@ -22,6 +24,7 @@ from matplotlib.figure import Figure, SubFigure
 from PIL import Image
 
 from ckik_qp import validation as val
+from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray
 
@@ -136,6 +139,58 @@ def runs(mask: BoolArray) -> list[tuple[int, int]]:
 
 
 def slug(name: str) -> str:
-    """A file-name-safe form of a case or strategy name (``"#1" -> "1"``, ``"a b" -> "a-b"``)."""
+    """A file-name-safe form of a case or strategy name (``"#1" -> "1"``, ``"a b" -> "a-b"``).
+
+    Different names can share a slug (``"a/b"`` and ``"a-b"``); name files with
+    :func:`file_stems`, which tells them apart.
+    """
     s = re.sub(r"[^A-Za-z0-9._-]+", "-", name).strip("-.")
     return s or "case"
+
+
+def file_stems(names: Sequence[str]) -> list[str]:
+    """One distinct, file-name-safe stem per distinct name, stable for a given set of names.
+
+    A name's stem is its :func:`slug`, unless two different names share that
+    slug or the slug kept none of the name's letters (a name of only non-ASCII
+    characters): then it is the slug followed by the first 8 hex digits of the
+    name's SHA-256, so that ``"a/b"`` and ``"a-b"`` (or two names in another
+    script) never write the same file.
+
+    Raises:
+        InvalidInput: Two different names still map to one stem (a constructed collision).
+    """
+    slugs = {n: slug(n) for n in names}
+    shared = {s for s in slugs.values() if sum(1 for v in slugs.values() if v == s) > 1}
+    stems: dict[str, str] = {}
+    for name, s in slugs.items():
+        lost = not re.search(r"[A-Za-z0-9]", s) or (s == "case" and name != "case")
+        if s in shared or lost:
+            s = f"{s}-{hashlib.sha256(name.encode()).hexdigest()[:8]}"
+        stems[name] = s
+    by_stem: dict[str, str] = {}
+    for name, stem in stems.items():
+        if stem in by_stem:
+            raise InvalidInput("case names", [by_stem[stem], name], "names that map to different file names")
+        by_stem[stem] = name
+    return [stems[n] for n in names]
+
+
+def drawable(text: str) -> str:
+    """``text`` with each character that matplotlib's font cannot draw written as ``\\uXXXX``.
+
+    matplotlib would otherwise draw an empty box and warn once per character.
+    """
+    glyphs = _font_glyphs()
+    if all(ord(c) in glyphs for c in text):
+        return text
+    return "".join(c if ord(c) in glyphs else f"\\u{ord(c):04x}" for c in text)
+
+
+@functools.cache
+def _font_glyphs() -> frozenset[int]:
+    """Code points of the default sans-serif font (DejaVu Sans with matplotlib's defaults)."""
+    from matplotlib import font_manager
+    from matplotlib.ft2font import FT2Font
+
+    return frozenset(FT2Font(font_manager.findfont("sans")).get_charmap())

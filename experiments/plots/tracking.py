@@ -15,7 +15,7 @@ import numpy as np
 
 from ckik_qp.ik.tracking import TrackingResult
 from ckik_qp.validation import FloatArray
-from experiments.plots.style import CLAMPED_COLOR, HELD_COLOR, Container, new_figure, runs, strategy_colors
+from experiments.plots.style import CLAMPED_COLOR, HELD_COLOR, Container, drawable, new_figure, runs, strategy_colors
 
 
 @dataclass(frozen=True)
@@ -84,5 +84,5 @@ def plot_tracking(
     ax.invert_yaxis()
     ax.set_xlabel("time [s]")
     ax.set_title("limit contacts: held by the strategy (yellow), clipped by the loop (dark)", fontsize=8, loc="left")
-    fig.suptitle(f"tracking: {path}")
+    fig.suptitle(drawable(f"tracking: {path}"))
     return TrackingPlot(fig, tuple(series))

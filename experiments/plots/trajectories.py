@@ -35,6 +35,7 @@ from experiments.plots.style import (
     LIMIT_COLOR,
     TARGET_COLOR,
     Container,
+    drawable,
     new_figure,
     strategy_colors,
     variable_label,
@@ -204,7 +205,7 @@ def plot_trajectories(
         if i // cols == rows - 1 or i + cols >= robot.n:
             ax.set_xlabel("time [s]")
             ax.tick_params(labelbottom=True)
-    handles = [Line2D([], [], color=colors[r.label], lw=1.5, label=r.label) for r in records]
+    handles = [Line2D([], [], color=colors[r.label], lw=1.5, label=drawable(r.label)) for r in records]
     handles += [
         Line2D([], [], color=LIMIT_COLOR, ls="--", lw=1.0, label="limit"),
         Line2D([], [], color=CLAMPED_COLOR, lw=5, alpha=0.3, label="clipped to a limit by the loop (clamped)"),
