@@ -317,6 +317,32 @@ def test_keep_inside_corrects_rounding_past_a_limit(side):
     assert found > 5  # the rounding case occurs (often when q is far from the limit), and is corrected
 
 
+def test_the_fused_step_corrects_rounding_past_a_limit():
+    """The fused kernel's own keep-inside: ``L0`` just above its lower limit (0 mm) and pushed hard through it.
+
+    The level-1 optimum sits on the step bound ``(limit - q) / dt``, and for many
+    distances ``q + dt * qd`` rounds past the limit; the kernel must move ``qd``
+    inward (``info["nudged"]``) so that the update never leaves the limits.
+    """
+    from .problems import _twist_problem
+
+    robot = paper()
+    rng = np.random.default_rng(11)
+    limit, sign = float(robot.lower[0]), -1.0  # (at its upper limit, 150 mm, these updates round inward)
+    strategy = solvers.create("hqp")  # the fused active-set step
+    nudged = 0
+    for _ in range(3000):
+        q0 = limit - sign * rng.uniform(1e-6, 0.09)
+        p = _twist_problem(robot, [q0, 0.3, 0.8, 0.4, 1.0, -0.8], [sign * 95.0, 0.1, 0.1, 0.15, 0.1, -0.05])
+        strategy.reset(robot)
+        step = strategy.compute(p)
+        assert step.info["fused"] and step.status == "ok"
+        q_next = integrate(p.q, step.qd, p.dt)[0]
+        assert robot.lower[0] <= q_next <= robot.upper[0], (q0, step.qd[0])
+        nudged += step.info["nudged"] > 0
+    assert nudged > 5  # the correction really runs (without it, those updates leave the limit)
+
+
 # ----------------------------------------------------------------------------- failure paths
 class _FailingLevel2(DAQPBackend):
     """DAQP that reports level 2 (the problem with equalities) as infeasible or as an error."""
