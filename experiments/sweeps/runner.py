@@ -23,6 +23,8 @@ interrupt, after which every row computed so far is in the store.
 
 from __future__ import annotations
 
+import contextlib
+import logging
 import math
 import multiprocessing
 import os
@@ -358,6 +360,60 @@ def _stop(pool: ProcessPoolExecutor) -> None:
         p.join(timeout=5)
 
 
+#: Seconds the client may take to close its connection.
+DASK_CLOSE_S = 5.0
+#: Seconds between two checks of the cluster while no job finishes.
+DASK_POLL_S = 2.0
+#: Default seconds a Dask cluster may stay without any worker before the sweep gives up
+#: (``CKIK_DASK_NO_WORKERS_S`` overrides it).
+DASK_NO_WORKERS_S = 60.0
+
+
+def no_workers_s() -> float:
+    """Seconds a cluster may have no worker before :class:`DaskCluster` ends the sweep."""
+    text = os.environ.get("CKIK_DASK_NO_WORKERS_S")
+    if text is None:
+        return DASK_NO_WORKERS_S
+    try:
+        value = float(text)
+    except ValueError:
+        value = math.nan
+    if not value > 0:
+        raise InvalidInput("CKIK_DASK_NO_WORKERS_S", text, "a number of seconds > 0")
+    return value
+
+
+class ClusterLost(CkikError):
+    """The sweep's infrastructure failed (Dask scheduler lost, no workers left); no trial failed.
+
+    Nothing computed is lost: every row stored stays, and the same command resumes.
+    """
+
+
+def _infrastructure_errors() -> tuple[type[BaseException], ...]:
+    """Exceptions of a future that say the cluster, not the trial, failed."""
+    from concurrent.futures import CancelledError
+
+    from distributed.client import ClosedClientError, FuturesCancelledError
+    from distributed.comm.core import CommClosedError
+
+    return (CancelledError, FuturesCancelledError, ClosedClientError, CommClosedError, TimeoutError, ConnectionError)
+
+
+def _quiet_dask_logs() -> None:
+    """Silence Dask's (and its event loop's) loggers: after a lost scheduler or a Ctrl-C they log
+    tracebacks of cancelled reconnect tasks while the client closes."""
+    prefixes = ("distributed", "tornado", "asyncio")
+    names = [n for n in logging.root.manager.loggerDict if n.split(".")[0] in prefixes]
+    for name in {*prefixes, *names}:  # Dask's config gives some children their own level
+        logging.getLogger(name).setLevel(logging.CRITICAL + 1)
+
+
+def _first_line(e: BaseException) -> str:
+    """``Type: first line of the message`` (Dask's messages span several lines)."""
+    return describe_exception(e).splitlines()[0].rstrip(":")
+
+
 class DaskCluster(Executor):
     """The workers of a Dask distributed cluster, through ``dask.distributed.Client``.
 
@@ -386,47 +442,105 @@ class DaskCluster(Executor):
             self.own = True
         else:
             self.client, self.own = scheduler, False
+        self.infrastructure = _infrastructure_errors()
+        # The client warns of every result it must recompute after a worker died ("Couldn't gather ...,
+        # rescheduling"); the sweep handles that, and says so itself when the cluster cannot go on.
+        logging.getLogger("distributed.client").setLevel(logging.ERROR)
         self.slots = max(1, sum(self.client.nthreads().values()))
         address = self.client.scheduler_info().get("address", "?")
         self.description = f"dask {address}, {self.slots} threads"
 
     def execute(self, jobs: list[Job], engine: Engine, emit: Emit) -> None:
-        from dask.distributed import as_completed
+        from dask.distributed import wait
 
         queue = deque(jobs)
         running: dict[Any, Job] = {}
         window = 2 * self.slots + 2
-        pending = as_completed()
+        no_workers_since: float | None = None
 
         def top_up() -> None:
             while queue and len(running) < window:
                 job = queue.popleft()
-                fut = self.client.submit(engine, job, pure=False)
-                running[fut] = job
-                pending.add(fut)
-
-        top_up()
-        try:
-            for fut in pending:
-                job = running.pop(fut)
                 try:
-                    rows = fut.result()
-                except Exception as e:
-                    if len(job.trials) > 1:
-                        queue.extendleft(reversed(job.split()))
-                    else:
-                        emit(job, job_failure_rows(job, describe_exception(e)))
-                else:
-                    emit(job, rows)
-                fut.release()
+                    fut = self.client.submit(engine, job, pure=False)
+                except self.infrastructure as e:
+                    queue.appendleft(job)
+                    raise ClusterLost(f"cannot submit to the Dask scheduler ({describe_exception(e)})") from None
+                running[fut] = job
+
+        try:
+            top_up()
+            while running:
+                try:
+                    done, _ = wait(list(running), timeout=DASK_POLL_S, return_when="FIRST_COMPLETED")
+                except TimeoutError:  # nothing finished within the poll interval
+                    done = set()
+                except self.infrastructure as e:  # futures cancelled: the scheduler connection was lost
+                    raise ClusterLost(f"lost the Dask scheduler ({_first_line(e)})") from None
+                if not done:
+                    no_workers_since = self._check_cluster(no_workers_since)
+                    continue
+                no_workers_since = None
+                for fut in done:
+                    if self._collect(fut, running[fut], queue, emit):
+                        del running[fut]
                 top_up()
-        except BaseException:
-            self.client.cancel(list(running))
+        except BaseException as exc:
+            if isinstance(exc, ClusterLost | KeyboardInterrupt):
+                _quiet_dask_logs()  # the sweep's one line says what happened; Dask would log tracebacks
+            if running and self.client.status == "running":
+                self.client.cancel(list(running))
             raise
 
+    def _collect(self, fut: Any, job: Job, queue: deque[Job], emit: Emit) -> bool:
+        """Store the rows of a finished future, or split / record its job (the trial's own failure).
+
+        Returns ``False`` if the result could not be fetched in time: its worker
+        died after finishing, Dask is computing it again, and the future stays running.
+        """
+        try:
+            rows = fut.result(timeout=DASK_POLL_S)
+        except TimeoutError:
+            return False
+        except self.infrastructure as e:  # cancelled, client closed, connection lost: not the trial's doing
+            raise ClusterLost(f"lost the Dask scheduler while fetching a result ({_first_line(e)})") from None
+        except Exception as e:  # the engine raised, or the task killed its workers (KilledWorker)
+            if len(job.trials) > 1:
+                queue.extendleft(reversed(job.split()))
+            else:
+                emit(job, job_failure_rows(job, describe_exception(e)))
+        else:
+            emit(job, rows)
+        fut.release()
+        return True
+
+    def _check_cluster(self, no_workers_since: float | None) -> float | None:
+        """Raise :class:`ClusterLost` if the scheduler is gone, or has had no worker for :func:`no_workers_s`.
+
+        Returns when the cluster was first seen without workers (``None``: it has some).
+        """
+        if self.client.status != "running":
+            raise ClusterLost(f"the connection to the Dask scheduler is {self.client.status}")
+        try:
+            workers = len(self.client.nthreads())
+        except self.infrastructure as e:
+            raise ClusterLost(f"the Dask scheduler does not answer ({describe_exception(e)})") from None
+        if workers:
+            return None
+        now = time.monotonic()
+        if no_workers_since is None:
+            return now
+        if now - no_workers_since >= no_workers_s():
+            raise ClusterLost(f"the Dask cluster has had no worker for {no_workers_s():g} s")
+        return no_workers_since
+
     def close(self) -> None:
-        if self.own:
-            self.client.close()
+        if not self.own:
+            return
+        if self.client.status != "running":  # the scheduler is gone: its reconnect task would log tracebacks
+            _quiet_dask_logs()
+        with contextlib.suppress(*self.infrastructure):  # a scheduler already gone: nothing to close
+            self.client.close(timeout=DASK_CLOSE_S)
 
 
 #: Local worker processes allowed per CPU: more only adds memory and start-up time (each worker
@@ -554,6 +668,11 @@ def run_sweep(
 
             try:
                 executor.execute(jobs, engine, emit)
+            except ClusterLost as e:
+                n = store.count(config.name)
+                raise ClusterLost(
+                    f"{e}; {n} rows of {config.name!r} are stored in {store.path}; run the same command to resume"
+                ) from None
             finally:
                 progress.close()
         finally:
