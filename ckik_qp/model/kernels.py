@@ -244,7 +244,7 @@ def log_so3_flat(R: FloatArray, r_out: FloatArray) -> float:
     r_out[0] = v0 * ratio
     r_out[1] = v1 * ratio
     r_out[2] = v2 * ratio
-    return math.sqrt(r_out[0] ** 2 + r_out[1] ** 2 + r_out[2] ** 2)
+    return math.sqrt(r_out[0] * r_out[0] + r_out[1] * r_out[1] + r_out[2] * r_out[2])
 
 
 @jit
@@ -295,7 +295,7 @@ def error_and_twist_flat(
         for j in range(3):
             E[3 * i + j] = R_t[i, 0] * R[3 * j] + R_t[i, 1] * R[3 * j + 1] + R_t[i, 2] * R[3 * j + 2]
     eps_r = log_so3_flat(E, r)
-    eps_p = math.sqrt(err_out[0] ** 2 + err_out[1] ** 2 + err_out[2] ** 2)
+    eps_p = math.sqrt(err_out[0] * err_out[0] + err_out[1] * err_out[1] + err_out[2] * err_out[2])
     gp = 0.0
     if eps_p > 0.0:
         gp = v_lim / eps_p
