@@ -343,6 +343,37 @@ def test_the_fused_step_corrects_rounding_past_a_limit():
     assert nudged > 5  # the correction really runs (without it, those updates leave the limit)
 
 
+def test_the_fused_step_falls_back_to_the_clipped_level1_solution_on_badly_scaled_problems():
+    """Rows and columns of ``J`` scaled over 16 orders of magnitude make level 2 fail its checks often;
+    the fused kernel must then return level 1's solution, clipped, as the generic layer computes it
+    (``clip(qd_max * y1, lo, hi)``), and still keep the update inside the limits."""
+    from dataclasses import replace
+
+    base = PROBLEMS["several_bounds"]
+    fused, generic = hqp("activeset"), hqp("activeset")
+    rng = np.random.default_rng(0)
+    n, fallbacks = 6, 0
+    for _ in range(60):
+        J = rng.normal(size=(6, n)) * 10.0 ** rng.uniform(-8, 8, (6, 1)) * 10.0 ** rng.uniform(-6, 6, (1, n))
+        v, w = rng.normal(size=3) * 10.0 ** rng.uniform(-3, 3), rng.normal(size=3) * 10.0 ** rng.uniform(-3, 3)
+        p = replace(base, jacobian=J, v=v, w=w)
+        fused.reset(paper())
+        step = fused.compute_fused(p)
+        q_next = integrate(p.q, step.qd, p.dt)
+        assert np.all((p.lower <= q_next) & (q_next <= p.upper))
+        if step.status != "level2_fallback":
+            continue
+        fallbacks += 1
+        generic.reset(paper())  # no warm start from the previous problem
+        lo, hi = generic.bounds(p)
+        qp1 = generic.build_level1(p, lo, hi)
+        y1 = np.clip(generic.levels[0].solve(qp1).x, qp1.lb, qp1.ub)
+        expected = np.clip(y1 * p.qd_max, lo, hi)
+        # the same level-1 optimum to the rounding these condition numbers (up to 1e16) allow
+        np.testing.assert_allclose(step.qd, expected, rtol=0, atol=1e-6 * max(np.abs(expected).max(), 1e-300))
+    assert fallbacks >= 10, fallbacks  # the branch really runs
+
+
 # ----------------------------------------------------------------------------- failure paths
 class _FailingLevel2(DAQPBackend):
     """DAQP that reports level 2 (the problem with equalities) as infeasible or as an error."""
