@@ -192,3 +192,23 @@ def test_a_killed_writer_leaves_only_whole_transactions(tmp_path):
     assert n >= 20 * 7 and n % 7 == 0  # every batch of 7 is either all there or not at all
     assert sorted(df["trial"]) == list(range(n))
     pd.testing.assert_frame_equal(df, load_trials(tmp_path / "sweep.sqlite"))
+
+
+@pytest.mark.parametrize(
+    "status",
+    [
+        "FutureCancelledError: run_batch-81c3 cancelled for reason: unknown",
+        "CancelledError",
+        "distributed.client.ClosedClientError: Client is closed",
+        "CommClosedError: in <TCP (closed)>: Stream is closed",
+    ],
+)
+def test_a_row_whose_trial_never_ran_is_not_a_result_and_is_refused(tmp_path, status):
+    """The rule of docs/reliability.md, enforced by the store: infrastructure failures are never rows."""
+    with Store(tmp_path) as store:
+        good = make_row(0)
+        lost = make_row(1, converged=False, failure="error", status=status)
+        with pytest.raises(InvalidInput, match=r"^rows: got \['s/1/0/drm'\], expected rows of trials that ran"):
+            store.write([good, lost])
+        assert store.count() == 0  # nothing of the batch
+        assert store.write([make_row(2, converged=False, failure="error", status="ValueError: the trial raised")]) == 1

@@ -229,6 +229,23 @@ def _float_or_none(x: float) -> float | None:
 _WRITE_FAILURES = (10, 13)
 
 
+#: Exception names, at the start of an error row's status, that say the trial never ran: its future was
+#: cancelled or its connection lost (Dask). Such a row is not a result (docs/reliability.md).
+INFRASTRUCTURE_ERRORS = (
+    "CancelledError",
+    "FutureCancelledError",
+    "FuturesCancelledError",
+    "ClosedClientError",
+    "CommClosedError",
+)
+
+
+def _infrastructure_status(status: str | None) -> bool:
+    """Whether an error row's status names an infrastructure failure (:data:`INFRASTRUCTURE_ERRORS`)."""
+    name = (status or "").partition(":")[0].strip().rpartition(".")[2]
+    return name in INFRASTRUCTURE_ERRORS
+
+
 class StoreError(CkikError):
     """SQLite could not write the store (disk full, I/O error); every transaction committed before is intact.
 
@@ -414,7 +431,21 @@ class Store:
 
         A key already present is left as it is (the same key always carries the
         same inputs, and a rerun of a deterministic trial gives the same outcome).
+
+        Raises:
+            InvalidInput: A row is an ``error`` whose status is an infrastructure
+                failure (:data:`INFRASTRUCTURE_ERRORS`): its trial never ran, so it is
+                not a result. Nothing of ``rows`` is stored.
         """
+        rows = list(rows)
+        lost = [r for r in rows if r.failure == "error" and _infrastructure_status(r.status)]
+        if lost:  # a second line of defence: the executors never emit such rows
+            raise InvalidInput(
+                "rows",
+                [r.key for r in lost[:3]],
+                f"rows of trials that ran (not stored: {lost[0].status.splitlines()[0]!r}, an infrastructure "
+                "failure; a resume computes them)",
+            )
         records = [self._record(r) for r in rows]
         if not records:
             return 0
