@@ -136,3 +136,50 @@ def test_a_lost_scheduler_or_every_worker_ends_the_sweep_in_one_line_and_a_resum
     assert _count(db, "WHERE failure = 'error'") == 0  # no cancelled future stored as a result
     assert main(["sweep", str(config), "--out", str(out), "--workers", "2", "--quiet"]) == 0
     pd.testing.assert_frame_equal(_rows(load_trials(out)), _rows(reference))
+
+
+def test_ctrl_c_after_every_worker_died_is_one_line(tmp_path, cluster):
+    """Before: the sweep waited silently for workers, and Ctrl-C printed Dask's asyncio tracebacks."""
+    import signal
+
+    address, _, workers = cluster
+    config = tmp_path / "faults.yaml"
+    config.write_text(CONFIG)
+    out = tmp_path / "out"
+    env = {**os.environ, "CKIK_DASK_NO_WORKERS_S": "600"}
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "experiments.cli",
+            "sweep",
+            str(config),
+            "--out",
+            str(out),
+            "--scheduler",
+            address,
+            "--chunk-size",
+            "2",
+        ],
+        cwd=ROOT,
+        env=env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+    )
+    db = out / "sweep.sqlite"
+    deadline = time.monotonic() + 180
+    while _count(db) < 10 and proc.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    for p in workers:
+        p.kill()
+        p.wait()
+    time.sleep(4)  # jobs in flight are lost; the sweep waits for workers that never come
+    assert proc.poll() is None
+    stored = _count(db)
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    lines = [ln for ln in err.decode().splitlines() if not ln.startswith(("ckik: compiling", "sweep 'dask-faults'"))]
+    assert proc.returncode == 130, err.decode()
+    assert lines == [
+        f"ckik sweep: interrupted; {stored} rows of 'dask-faults' are stored in {db}; run the same command to resume"
+    ], err.decode()
