@@ -136,4 +136,3 @@ def test_a_lost_scheduler_or_every_worker_ends_the_sweep_in_one_line_and_a_resum
     assert _count(db, "WHERE failure = 'error'") == 0  # no cancelled future stored as a result
     assert main(["sweep", str(config), "--out", str(out), "--workers", "2", "--quiet"]) == 0
     pd.testing.assert_frame_equal(_rows(load_trials(out)), _rows(reference))
-
