@@ -103,12 +103,13 @@ def _alive(pid: int) -> bool:
     return st is not None and st[0] != "Z"
 
 
-def _count(db: Path) -> int:
+def _count(db: Path, where: str = "") -> int:
+    """Rows of the store (matching the SQL ``where`` clause), 0 while it does not exist yet."""
     if not db.exists():
         return 0
     try:
         with sqlite3.connect(db, timeout=5) as c:
-            return int(c.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
+            return int(c.execute(f"SELECT COUNT(*) FROM trials {where}").fetchone()[0])
     except sqlite3.OperationalError:  # schema not there yet
         return 0
 

@@ -11,7 +11,6 @@ from __future__ import annotations
 import os
 import shutil
 import socket
-import sqlite3
 import subprocess
 import sys
 import time
@@ -24,7 +23,9 @@ from experiments.cli import main
 from experiments.config.sweep import parse_sweep
 from experiments.config.yamlio import parse_yaml
 from experiments.sweeps.runner import run_sweep
-from experiments.sweeps.store import TIMING_COLUMNS, load_trials
+from experiments.sweeps.store import load_trials
+
+from .test_crash_safety import _count, _rows
 
 pytest.importorskip("distributed", reason="the dask extra is not installed")
 ROOT = Path(__file__).resolve().parents[1]
@@ -41,18 +42,6 @@ seed: 11
 trials: 40
 """
 TOTAL = 120
-
-
-def _rows(df: pd.DataFrame) -> pd.DataFrame:
-    return df.drop(columns=list(TIMING_COLUMNS)).sort_values("key").reset_index(drop=True)
-
-
-def _count(db: Path, where: str = "") -> int:
-    try:
-        with sqlite3.connect(db, timeout=5) as c:
-            return int(c.execute(f"SELECT COUNT(*) FROM trials {where}").fetchone()[0])
-    except sqlite3.OperationalError:
-        return 0
 
 
 @pytest.fixture(scope="module")
