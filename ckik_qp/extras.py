@@ -9,6 +9,9 @@ with the local process pool, and the QP backends ``activeset``, ``osqp``,
 * ``backends`` (``daqp``, ``quadprog``, ``clarabel``): the QP backends of the same names;
 * ``plots`` (``matplotlib``, ``pillow``): figures (``ckik plot``, ``ckik plot-sweep``,
   ``ckik reproduce --figures``, ``ckik track --plot``);
+* ``parquet`` (``pyarrow``): ``ckik export --format parquet``;
+* ``docs`` (``mkdocs``, ``mkdocs-material``, ``mkdocstrings[python]``): building the
+  documentation site (``mkdocs build --strict``); nothing at run time;
 * ``dev``: every extra above, plus pytest, hypothesis, ruff and mypy (the test suite and CI's checks).
 
 ``quadprog`` is GPL-2.0-or-later; ckik-qp is MIT and never imports it unless the
@@ -27,6 +30,8 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "dask": ("dask", "distributed"),
     "backends": ("daqp", "quadprog", "clarabel"),
     "plots": ("matplotlib", "PIL"),
+    "parquet": ("pyarrow",),
+    "docs": ("mkdocs", "material", "mkdocstrings"),
 }
 
 

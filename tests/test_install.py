@@ -20,7 +20,13 @@ from experiments.cli import build_parser, main
 ROOT = Path(__file__).resolve().parent.parent
 PYPROJECT = tomllib.loads((ROOT / "pyproject.toml").read_text())
 #: Importable name -> distribution, where they differ.
-DISTRIBUTION = {"yaml": "pyyaml", "distributed": "dask", "PIL": "pillow", "mpl_toolkits": "matplotlib"}
+DISTRIBUTION = {
+    "yaml": "pyyaml",
+    "distributed": "dask",
+    "PIL": "pillow",
+    "mpl_toolkits": "matplotlib",
+    "material": "mkdocs-material",
+}
 STDLIB = set(sys.stdlib_module_names)
 PROJECT = {"ckik_qp", "solvers", "experiments", "tests"}
 
