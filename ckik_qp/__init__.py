@@ -24,6 +24,9 @@ _WHERE = {
     "BatchResult": "ckik_qp.ik.batch",
     "solve_batch": "ckik_qp.ik.batch",
     "CompiledStep": "ckik_qp.ik.compiled_step",
+    "Controller": "ckik_qp.ik.control",
+    "StepResult": "ckik_qp.ik.control",
+    "step": "ckik_qp.ik.control",
     "StepKernel": "ckik_qp.ik.compiled_step",
     "step_kernel": "ckik_qp.ik.compiled_step",
     "solve": "ckik_qp.ik.loop",
@@ -62,6 +65,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers
     from ckik_qp.exceptions import CkikError, InvalidInput, QPError, StepFailed, UnknownName
     from ckik_qp.ik.batch import BatchResult, solve_batch
     from ckik_qp.ik.compiled_step import CompiledStep, StepKernel, step_kernel
+    from ckik_qp.ik.control import Controller, StepResult, step
     from ckik_qp.ik.loop import solve
     from ckik_qp.ik.registry import StrategyRegistry
     from ckik_qp.ik.results import Failure, IKResult, Trace
@@ -93,6 +97,7 @@ __all__ = [
     "BatchResult",
     "CkikError",
     "CompiledStep",
+    "Controller",
     "Failure",
     "IKResult",
     "InvalidInput",
@@ -107,6 +112,7 @@ __all__ = [
     "StepFailed",
     "StepKernel",
     "StepProblem",
+    "StepResult",
     "Strategy",
     "StrategyRegistry",
     "Target",
@@ -128,6 +134,7 @@ __all__ = [
     "preset",
     "solve",
     "solve_batch",
+    "step",
     "step_kernel",
     "three_segment",
 ]

@@ -79,8 +79,56 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
             _numba_config.CACHE_DIR = previous
         return probe._cache.load_overload(signature, probe.targetctx) is not None
 
+    def function_addresses(fn: Callable[..., Any], signature: Any) -> tuple[int, int]:
+        """The machine-code entry points of the compiled ``fn`` for ``signature``: ``(C wrapper, numba ABI)``.
+
+        Compiles ``fn`` for ``signature`` (or loads it from the cache) if needed.
+        The addresses stay valid while ``fn`` (the dispatcher) lives; hand them
+        only to the intrinsic :func:`function_at` made for the same signature.
+        """
+        from numba.experimental.function_type import _get_jit_address, _get_wrapper_address
+
+        return int(_get_wrapper_address(fn, signature)), int(_get_jit_address(fn, signature))
+
+    def function_at(signature: Any) -> Any:
+        """An intrinsic ``(c_address, jit_address) -> function`` for compiled code.
+
+        It rebuilds, inside compiled code, the first-class function value (numba
+        ``FunctionType(signature)``) that numba would make when unboxing a
+        dispatcher passed from Python, from the two addresses
+        :func:`function_addresses` gives. Passing a dispatcher from Python costs
+        tens of microseconds per call (numba looks its addresses up every time);
+        two integers cost nothing. The addresses must come from
+        :func:`function_addresses` with the same ``signature``: any other value
+        is undefined behaviour.
+        """
+        from numba.core import cgutils, types
+        from numba.extending import intrinsic
+
+        ftype = types.FunctionType(signature)
+
+        def at(typingctx: Any, c_address: Any, jit_address: Any) -> Any:
+            def codegen(context: Any, builder: Any, sig: Any, args: Any) -> Any:
+                value = cgutils.create_struct_proxy(ftype)(context, builder)
+                value.c_addr = builder.inttoptr(args[0], cgutils.voidptr_t)
+                value.py_addr = cgutils.get_null_value(cgutils.voidptr_t)
+                value.jit_addr = builder.inttoptr(args[1], cgutils.voidptr_t)
+                return value._getvalue()
+
+            return ftype(types.int64, types.int64), codegen
+
+        return intrinsic(at)
+
     HAVE_NUMBA = True
 except ImportError:  # pragma: no cover
+
+    def function_addresses(fn: Callable[..., Any], signature: Any) -> tuple[int, int]:
+        """Without numba there is no machine code."""
+        raise RuntimeError("function_addresses needs numba")
+
+    def function_at(signature: Any) -> Any:
+        """Without numba there is no machine code."""
+        raise RuntimeError("function_at needs numba")
 
     def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
         """Without numba: ``fn`` itself."""

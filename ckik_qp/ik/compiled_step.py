@@ -50,7 +50,7 @@ from typing import Any
 
 import numpy as np
 
-from ckik_qp.compiled.jit import HAVE_NUMBA, is_cached, njit
+from ckik_qp.compiled.jit import HAVE_NUMBA, function_addresses, function_at, is_cached, njit
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.validation import FloatArray
 
@@ -125,6 +125,16 @@ class StepKernel:
         """Compile the step now, or load it from the cache (:func:`ckik_qp.compiled.precompile.precompile`)."""
         self.function  # noqa: B018 - the property compiles on first access
 
+    def addresses(self) -> tuple[int, int]:
+        """The machine-code addresses of the compiled step, for :data:`step_at` in compiled callers.
+
+        Compiles the step (or loads it from the cache) if needed. Without numba
+        there is no machine code and this raises ``RuntimeError``.
+        """
+        if not HAVE_NUMBA:
+            raise RuntimeError("compiled-step addresses need numba")
+        return function_addresses(self.function, step_signature())
+
     def state_entries(self, n: int) -> int:
         """Entries of one trial's state for ``n`` variables (at least :data:`MIN_STATE_SIZE`)."""
         return max(int(self.state_size(n)), MIN_STATE_SIZE)
@@ -132,6 +142,13 @@ class StepKernel:
     def workspace_entries(self, n: int) -> int:
         """Entries of the float workspace for ``n`` variables (at least 1)."""
         return max(int(self.workspace_size(n)), 1)
+
+
+#: In compiled code, ``step_at(c_address, jit_address)`` is the compiled step whose
+#: :meth:`StepKernel.addresses` these are, callable with the ABI's arguments (``None``
+#: without numba). A compiled caller that receives the step as two integers instead of as a
+#: function object is called from Python in a microsecond instead of tens.
+step_at: Any = function_at(step_signature()) if HAVE_NUMBA else None
 
 
 def step_kernel(

@@ -29,6 +29,9 @@ from ckik_qp.ik.strategy import Strategy
 
 #: The entry-point group strategies of other distributions are declared in.
 ENTRY_POINT_GROUP = "ckik_qp.strategies"
+#: The package whose ``REGISTRY`` builds the strategies named by a spec where the core takes
+#: "a strategy instance or spec" (:func:`ckik_qp.step`, :class:`ckik_qp.Controller`).
+DEFAULT_REGISTRY_MODULE = "solvers"
 
 
 def entry_point_names() -> list[str]:
@@ -145,3 +148,11 @@ class StrategyRegistry:
             return cls(**merged)
         except InvalidInput as e:
             raise InvalidInput(f"{field}.{e.field}", e.value, e.expected) from None
+
+
+def default_registry() -> StrategyRegistry:
+    """The registry of :data:`DEFAULT_REGISTRY_MODULE` (the package's strategies and every plugin)."""
+    registry = getattr(importlib.import_module(DEFAULT_REGISTRY_MODULE), "REGISTRY", None)
+    if not isinstance(registry, StrategyRegistry):
+        raise TypeError(f"{DEFAULT_REGISTRY_MODULE}.REGISTRY is not a StrategyRegistry")
+    return registry

@@ -11,7 +11,10 @@ Sections (``--section``, repeatable; default all):
   ``--backend``, ``--casefile``, ``--max-iterations``, ``--regularization`` apply);
 * ``batch``: batched lockstep engine, microseconds per trial-iteration at several
   batch sizes (``--batch``);
-* ``scaling``: the same at batch 1000 versus the number of segments (1, 2, 3, 5).
+* ``scaling``: the same at batch 1000 versus the number of segments (1, 2, 3, 5);
+* ``control``: :class:`ckik_qp.Controller` stepping from Python against the compiled
+  loop on the same iterations (:mod:`experiments.bench.control`), and the one-shot
+  :func:`ckik_qp.step`.
 
 Figures depend on the machine and its load; nothing asserts them.
 """
@@ -32,7 +35,7 @@ MAX_BATCH = 1_000_000
 #: The case file of the backends section (as :data:`experiments.bench.qp.TABLE3_CONFIG`).
 TABLE3_CONFIG = "paper_table3.yaml"
 
-SECTIONS = ("latency", "reproduce", "backends", "batch", "scaling")
+SECTIONS = ("latency", "reproduce", "backends", "batch", "scaling", "control")
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -128,6 +131,12 @@ def run(args: argparse.Namespace) -> int:
             f"## Scaling with the number of segments, us per trial-iteration (batch {max(sizes)})",
             pivot_table(srows, "segments"),
         ]
+    if "control" in sections:
+        from experiments.bench.control import control_row, control_table
+
+        crows = [control_row(n) for n in names]
+        out["control"] = [asdict(c) for c in crows]
+        text += ["## One control step from Python (Table III #1, 2000 iterations)", control_table(crows)]
     if args.json:
         print_json(out)
     else:
