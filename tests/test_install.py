@@ -95,7 +95,19 @@ def test_version(capsys) -> None:
     assert capsys.readouterr().out.strip() == f"ckik-qp {ckik_qp.__version__}"
 
 
-HEAVY = ("numba", "numpy", "pandas", "matplotlib", "dask", "scipy", "qpsolvers", "cvxpy", "pydantic", "solvers")
+HEAVY = (
+    "numba",
+    "numpy",
+    "pandas",
+    "pyarrow",
+    "matplotlib",
+    "dask",
+    "scipy",
+    "qpsolvers",
+    "cvxpy",
+    "pydantic",
+    "solvers",
+)
 _PROBE = """
 import json, sys
 from experiments.cli import main
@@ -129,10 +141,12 @@ def test_help_imports_nothing_heavy(command: str | None) -> None:
 
 def test_static_lists_of_the_cli_equal_their_sources() -> None:
     from ckik_qp.qp import BACKENDS
-    from experiments.commands import bench, sweep, table
+    from experiments.commands import bench, export, sweep, table
     from experiments.reports import sweep as report
+    from experiments.sweeps import export as exporter
     from experiments.sweeps.engine import ENGINES
 
     assert tuple(BACKENDS) == bench.SUPPORTED_BACKENDS
     assert tuple(sorted(ENGINES)) == sweep.ENGINE_NAMES
     assert (table.FORMATS, table.DEFAULT_DIVERGENCE_MM) == (report.FORMATS, report.DEFAULT_DIVERGENCE_MM)
+    assert export.FORMATS == exporter.FORMATS
