@@ -36,6 +36,8 @@ _WHERE = {
     "Trace": "ckik_qp.ik.results",
     "LoopSettings": "ckik_qp.ik.settings",
     "ThetaBoundary": "ckik_qp.ik.settings",
+    "TrackingResult": "ckik_qp.ik.tracking",
+    "track": "ckik_qp.ik.tracking",
     "Step": "ckik_qp.ik.strategy",
     "StepProblem": "ckik_qp.ik.strategy",
     "Strategy": "ckik_qp.ik.strategy",
@@ -71,6 +73,7 @@ if TYPE_CHECKING:  # the same names, eagerly, for type checkers
     from ckik_qp.ik.results import Failure, IKResult, Trace
     from ckik_qp.ik.settings import LoopSettings, ThetaBoundary
     from ckik_qp.ik.strategy import Step, StepProblem, Strategy, integrate
+    from ckik_qp.ik.tracking import TrackingResult, track
     from ckik_qp.model.kinematics import Kinematics, Pose, backbone, forward, forward_and_jacobian, frames, jacobian
     from ckik_qp.model.robot import PRESETS, Robot, Segment, one_segment, paper, preset, three_segment
     from ckik_qp.model.task import PoseError, Target, TwistMode, commanded_twist, pose_error
@@ -118,6 +121,7 @@ __all__ = [
     "Target",
     "ThetaBoundary",
     "Trace",
+    "TrackingResult",
     "TwistMode",
     "UnknownName",
     "__version__",
@@ -137,4 +141,5 @@ __all__ = [
     "step",
     "step_kernel",
     "three_segment",
+    "track",
 ]
