@@ -92,9 +92,12 @@ class StepResult:
         converged: Both errors were below the settings' tolerances at the input
             ``q``: the IK loop would have stopped there (the step is computed anyway).
         held: ``(n,)`` the variables the strategy held at a limit, or ``None`` when
-            it reports none.
+            it reports none (a Python strategy's ``Step.held = None``).
         clipped: ``(n,)`` the variables the guard clipped (for DRM and the QP this
             never happens; for CRMRC it is the clamp).
+
+    A mask with no entry set may be one read-only array that the controller
+    shares between its results; every other array is the result's own.
         scale: The uniform scaling coefficient of eq. (12) the strategy applied.
         status: The strategy's (or QP backend's) status text, ``"ok"`` normally.
         failure: ``None``, or :attr:`Failure.QP_FAILED <ckik_qp.ik.results.Failure.QP_FAILED>`
@@ -279,15 +282,20 @@ def _advance(c: Any, q: FloatArray) -> tuple[int, float, int]:
     return STEPPED, clip, reflections
 
 
-def _iteration_py(c: Any, q: FloatArray, p_t: FloatArray, R_t: FloatArray) -> tuple[int, float, float, float, int]:
+def _iteration_py(
+    c: Any, q: FloatArray, p_t: FloatArray, R_t: FloatArray
+) -> tuple[int, float, float, float, int, bool, bool]:
     """One control iteration with the compiled step at ``c.step_c``/``c.step_jit``.
 
-    Returns ``(code, eps_p, eps_R, scale, reflections)``; on any code but
-    :data:`STEPPED`, ``c.q_next = q`` and ``c.qd = 0``.
+    Returns ``(code, eps_p, eps_R, scale, reflections, any clipped, any held)``;
+    on any code but :data:`STEPPED`, ``c.q_next = q``, ``c.qd = 0`` and neither
+    flag is set.
     """
     code, e_p, e_r = _evaluate(c, q, p_t, R_t)
     scale = 1.0
     reflections = 0
+    clip = 0.0
+    held = False
     if code == STEPPED:
         step = step_at(c.step_c, c.step_jit)
         scale = step(
@@ -297,12 +305,15 @@ def _iteration_py(c: Any, q: FloatArray, p_t: FloatArray, R_t: FloatArray) -> tu
         if c.state[STATUS] < 0.0:
             code = STEP_FAILED
         else:
-            code, _clip, reflections = _advance(c, q)
+            code, clip, reflections = _advance(c, q)
+            for i in range(c.held.shape[0]):
+                held = held or c.held[i]
     if code != STEPPED:
+        clip, held = 0.0, False
         for i in range(c.q_next.shape[0]):
             c.q_next[i] = q[i] if code != BAD_CONFIGURATION else math.nan
             c.qd[i] = 0.0
-    return code, e_p, e_r, scale, reflections
+    return code, e_p, e_r, scale, reflections, clip > 0.0, held
 
 
 @jit
@@ -411,6 +422,10 @@ class Controller:
         self._call = _machine_code() if self._kernel is not None else None
         status_text = self._kernel.status_text if self._kernel is not None else ok_status
         self._status_text = None if status_text is ok_status else status_text  # None: always "ok"
+        self._none = np.zeros(n, bool)  # the mask of steps that hold or clip nothing, shared by their results
+        self._none.flags.writeable = False
+        self._position_tolerance = cfg.position_tolerance
+        self._orientation_tolerance = cfg.orientation_tolerance
         self._target: Any = None
         self._p_t = np.zeros(3)
         self._R_t = np.eye(3)
@@ -446,23 +461,23 @@ class Controller:
         if target is not self._target:
             self._use_target(target)
         if self._call is not None:
-            code, e_p, e_r, scale, reflections = self._call(self._buffers, q, self._p_t, self._R_t)
+            code, e_p, e_r, scale, reflections, clipped, held = self._call(self._buffers, q, self._p_t, self._R_t)
             status = "ok" if self._status_text is None else self._status_text(self._state)
-            held: BoolArray | None = self._held.copy()
+            held_mask: BoolArray | None = self._held.copy() if held else self._none
         else:
-            code, e_p, e_r, scale, reflections, status, held = self._python_step(q)
+            code, e_p, e_r, scale, reflections, status, held_mask = self._python_step(q)
+            clipped = code == STEPPED and bool(self._clipped.any())
         if code == BAD_CONFIGURATION:
             self.robot.check_configuration(q, "q")  # raises with the offending entry
             raise InvalidInput("q", np.asarray(q).tolist(), f"a configuration of {self.robot.n} finite values")
-        cfg = self.settings
         return StepResult(
             self._qd.copy(),
             self._q_next.copy(),
             e_p,
             e_r,
-            e_p < cfg.position_tolerance and e_r < cfg.orientation_tolerance,
-            held,
-            self._clipped.copy(),
+            e_p < self._position_tolerance and e_r < self._orientation_tolerance,
+            held_mask,
+            self._clipped.copy() if clipped else self._none,
             scale,
             status,
             None if code == STEPPED else (Failure.QP_FAILED if code == STEP_FAILED else Failure.NON_FINITE),
