@@ -40,7 +40,6 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--strategy", default="drm", help="strategy name or module:Class (default drm)")
     parser.add_argument("--seconds", type=float, default=3.0, help="how much of the recording to follow")
-    parser.add_argument("--out", help="unused: this example writes no file")
     args = parser.parse_args()
 
     robot = ckik_qp.paper()

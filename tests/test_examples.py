@@ -32,6 +32,7 @@ SMALL = {
     "batched_pairs.py": ["--pairs", "200"],
     "custom_strategy.py": ["--pairs", "20"],
     "sweep_to_pandas.py": ["--trials", "10"],
+    "teleoperation.py": ["--seconds", "1", "--strategy", "hqp"],
 }
 
 
@@ -102,6 +103,13 @@ def check_custom_strategy(stdout: str, out: Path) -> None:
     assert names == ["crmrc", "drm", "hqp", "sns", "wln", "jt"]
 
 
+def check_teleoperation(stdout: str, out: Path) -> None:
+    assert "hqp: 1000 periods of 1 ms" in stdout
+    m = re.search(r"tip error: max ([\d.]+) mm", stdout)
+    assert m is not None and float(m.group(1)) < 0.1, stdout  # the operator is followed within 0.1 mm
+    assert "same configurations as ckik_qp.track: True" in stdout
+
+
 #: What each known example must print or write; any other example must exit 0 and print something.
 CHECKS: dict[str, Callable[[str, Path], None]] = {
     "quick_start.py": check_quick_start,
@@ -110,6 +118,7 @@ CHECKS: dict[str, Callable[[str, Path], None]] = {
     "batched_pairs.py": check_batched_pairs,
     "sweep_to_pandas.py": check_sweep_to_pandas,
     "custom_strategy.py": check_custom_strategy,
+    "teleoperation.py": check_teleoperation,
 }
 
 

@@ -147,3 +147,12 @@ def test_sweep_workers_import_the_plugin_from_pythonpath(tmp_path, monkeypatch):
     assert proc.returncode == 0, proc.stderr
     df = load_trials(tmp_path / "o")
     assert len(df) == 8 and (df["failure"] != "error").all()
+
+
+def test_registering_a_name_again_lists_it_once() -> None:
+    from ckik_qp.ik.registry import StrategyRegistry
+
+    registry = StrategyRegistry()
+    registry.register(solvers.DRM)
+    registry.register(solvers.DRM)
+    assert registry.names() == ["drm"]

@@ -89,7 +89,8 @@ class StrategyRegistry:
         """Add a strategy class under ``cls.name`` (usable as a decorator)."""
         _check_class(cls, getattr(cls, "__name__", repr(cls)), "Strategy")
         self._classes[cls.name] = cls
-        self._builtin.append(cls.name)
+        if cls.name not in self._builtin:  # registering a name again replaces its class, listed once
+            self._builtin.append(cls.name)
         return cls
 
     def names(self) -> list[str]:
