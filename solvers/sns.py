@@ -33,7 +33,7 @@ of the tasks above it and an orthonormal basis ``Z`` of their null space
    (``qd_k = qd_{k-1}``, scale 0).
 
 Then ``P_k = P_{k-1} - (J_k P_{k-1})^+ (J_k P_{k-1})``. The returned velocity is
-inside the box exactly: :func:`integrate` of it stays within the position limits,
+inside the box exactly: :func:`~ckik_qp.ik.strategy.integrate` of it stays within the position limits,
 so the loop's guard never acts. Choices the T-RO paper leaves open are listed in
 ``docs/strategies.md`` and at the constants of :mod:`solvers.sns`.
 

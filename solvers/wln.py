@@ -154,7 +154,13 @@ def wln_velocity(
     repeating the solve until no further variable has to be held.
 
     Args:
-        q, J, v, w, lower, upper, qd_max: The step problem (mm, rad, s).
+        q: ``(n,)`` configuration (mm, rad).
+        J: ``(6, n)`` world Jacobian at the tip, linear rows first.
+        v: ``(3,)`` commanded linear velocity, mm/s.
+        w: ``(3,)`` commanded angular velocity, rad/s.
+        lower: ``(n,)`` lower position limits.
+        upper: ``(n,)`` upper position limits.
+        qd_max: ``(n,)`` velocity limits, mm/s and rad/s.
         damping: ``lambda`` of eq. (11).
         scaling: Apply eq. (12).
         state: ``(n + 1,)`` the history (the ABI state of :func:`wln_state_size` without its status entry), zero at the

@@ -10,7 +10,7 @@ to their ends and fills a :class:`~ckik_qp.ik.rules.Trials` (and, when asked, a
   compiled call for the whole batch, which receives the step as a first-class
   function (a numba ``FunctionType`` argument, so the loop is compiled once and
   cached for every strategy) and calls it once per iteration;
-* **the Python loop** (:func:`_python_loop`) otherwise: per iteration it builds
+* **the Python loop** (:func:`run_python`) otherwise: per iteration it builds
   the :class:`~ckik_qp.ik.strategy.StepProblem`, calls
   :meth:`~ckik_qp.ik.strategy.Strategy.compute` and checks the :class:`Step`.
 

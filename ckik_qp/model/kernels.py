@@ -82,7 +82,7 @@ def fk_jacobian(
         p_out: ``(3,)`` receives the tip position, mm.
         R_out: ``(3, 3)`` receives the tip rotation.
         J_out: ``(6, n)`` receives the Jacobian, linear rows first.
-        ws: Workspace (:func:`workspace`).
+        ws: Workspace (:func:`~ckik_qp.compiled.workspace.workspace`).
     """
     R = ws[0:9]
     fk_jacobian_flat(q, lengths, offsets, p_out, R, J_out, ws[9:])

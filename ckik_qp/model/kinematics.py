@@ -206,7 +206,7 @@ def forward_and_jacobian(robot: Robot, q: ArrayLike) -> Kinematics:
     """FK and Jacobian sharing one pass along the chain.
 
     A single configuration goes through the compiled kernel of
-    :mod:`ckik_qp.kernels`; a batch through the array code of this module.
+    :mod:`ckik_qp.model.kernels`; a batch through the array code of this module.
     """
     qa = _as_batch(robot, q)
     if qa.ndim == 1:

@@ -361,6 +361,7 @@ def one_segment() -> Robot:
     return Robot(segments=(Segment(60.0, (0.0, 2 * math.pi / 3)),), gripper=20.0, name="one_segment")
 
 
+#: Preset name -> function building that robot (``robot: NAME`` in YAML, ``ckik fk --robot NAME``).
 PRESETS: dict[str, Callable[[], Robot]] = {
     "paper": paper,
     "three_segment": three_segment,

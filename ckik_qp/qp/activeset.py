@@ -86,7 +86,7 @@ residual exceeds :data:`FEASIBILITY_RCOND` times
 Everything here is allocation-free: the kernels carve their scratch out of a
 float workspace of :func:`workspace_size` (or :func:`any_start_workspace_size`)
 entries; they run compiled with numba, as plain Python without it
-(:func:`ckik_qp.kernels.jit`). :func:`solve_bls` is the typed Python entry point.
+(:func:`ckik_qp.compiled.jit.jit`). :func:`solve_bls` is the typed Python entry point.
 """
 
 from __future__ import annotations

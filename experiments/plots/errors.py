@@ -13,7 +13,7 @@ threshold: with the running minimum :math:`m_k = \\min_{j \\le k} \\varepsilon_{
     k^\\ast = \\arg\\max_k (\\varepsilon_{p,k} - m_k), \\qquad
     k_0 = \\arg\\min_{j \\le k^\\ast} \\varepsilon_{p,j},
 
-which is the run's ``divergence`` (:func:`ckik_qp.ik.loop.largest_rise`); the span
+which is the run's ``divergence`` (:func:`ckik_qp.ik.results.largest_rise`); the span
 ``[k_0 dt, k^* dt]`` is shaded and an arrow goes from the minimum to the peak.
 The bottom strip shows, per strategy, the updates in which the loop's guard
 clamped any variable (dark) and those in which the strategy held one (yellow).

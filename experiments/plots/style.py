@@ -71,7 +71,7 @@ def root_figure(container: Container) -> Figure:
 
 
 def check_format(fmt: Any, field: str = "--format") -> str:
-    """``fmt`` if it is one of :data:`FORMATS` (raises :class:`UnknownName` otherwise)."""
+    """``fmt`` if it is one of :data:`FORMATS` (raises :class:`~ckik_qp.exceptions.UnknownName` otherwise)."""
     return val.choice(field, fmt, FORMATS)
 
 

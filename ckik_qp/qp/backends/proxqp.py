@@ -3,7 +3,7 @@
 One :class:`proxsuite.proxqp.dense.QP` per problem structure, built with
 ``n_eq = m`` equalities, no general inequalities and ``box_constraints=True``
 (the bounds are handled by the solver's box, not as ``n`` extra rows); later
-calls use :meth:`update` (the preconditioner of the first problem is kept) and
+calls use :meth:`proxsuite.proxqp.dense.QP.update` (the preconditioner of the first problem is kept) and
 ``WARM_START_WITH_PREVIOUS_RESULT``.
 
 
