@@ -1,5 +1,9 @@
 """ckik-qp: constrained inverse kinematics of constant-curvature continuum manipulators.
 
+ckik-qp implements "Dimension Reduced Instantaneous Inverse Kinematics for
+Configuration Variable Limits of Continuum Manipulators" (2019, IEEE; "the
+paper" in these docstrings, whose section, table and equation numbers they use).
+
 The common model (:mod:`ckik_qp.model`), the IK loop with its engines and the
 contract every strategy sees (:mod:`ckik_qp.ik`), the QP layer (:mod:`ckik_qp.qp`),
 shared linear algebra (:mod:`ckik_qp.linalg`) and compiled-code support

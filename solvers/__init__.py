@@ -1,5 +1,10 @@
 """IK strategies for ckik-qp, one per module, and their registry.
 
+:mod:`solvers.drm` is the dimension-reduced method of "Dimension Reduced
+Instantaneous Inverse Kinematics for Configuration Variable Limits of Continuum
+Manipulators" (2019, IEEE; the paper) and :mod:`solvers.crmrc` its baseline;
+:mod:`solvers.hqp`, :mod:`solvers.sns` and :mod:`solvers.wln` go beyond it.
+
 A new strategy is one module here and one ``REGISTRY.register`` line below, or
 no edit at all as a plugin (``{name: "module:Class"}`` in YAML, or the
 ``ckik_qp.strategies`` entry-point group; :mod:`ckik_qp.ik.registry`).

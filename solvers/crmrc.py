@@ -1,6 +1,9 @@
 """Clamped resolved motion rate control (CRMRC), the conventional baseline.
 
-The damped pseudoinverse solution of eq. (3) with eq. (11),
+The baseline of "Dimension Reduced Instantaneous Inverse Kinematics for
+Configuration Variable Limits of Continuum Manipulators" (2019, IEEE; the
+paper), whose equation numbers are used here: the damped pseudoinverse solution
+of eq. (3) with eq. (11),
 
 .. math:: \\dot q = J^T (J J^T + \\lambda I)^{-1} [v; \\omega],
 

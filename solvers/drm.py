@@ -1,6 +1,8 @@
 """The dimension-reduced method (DRM) of the paper, Sec. II.B and Fig. 3.
 
-One iteration:
+The paper is "Dimension Reduced Instantaneous Inverse Kinematics for
+Configuration Variable Limits of Continuum Manipulators" (2019, IEEE). One
+iteration:
 
 1. start with every variable free;
 2. solve for the free variables' velocity with the reduced Jacobian (eq. 9):

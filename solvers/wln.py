@@ -3,7 +3,9 @@
 T. F. Chan and R. V. Dubey, "A weighted least-norm solution based scheme for
 avoiding joint limits for redundant joint manipulators", IEEE Trans. Robotics and
 Automation 11(2), 1995. The joint velocity minimises ``qd^T W qd`` subject to the
-task; with the damping of eq. (11) of our paper,
+task; with the damping of eq. (11) of the paper ckik-qp implements ("Dimension
+Reduced Instantaneous Inverse Kinematics for Configuration Variable Limits of
+Continuum Manipulators", 2019, IEEE),
 
 .. math::
 
