@@ -14,6 +14,8 @@ Markdown, so before a docstring is parsed this extension rewrites:
 * ``:math:`x``` as inline code, and ``.. math::`` blocks as code blocks;
 * a paragraph ending in ``::`` (a reST literal block) as one ending in ``:``;
 * reST simple tables (``====  ====`` borders) as preformatted text;
+* list items whose continuation lines are indented as in reST (by the marker's
+  width), with the 4 spaces Markdown needs;
 * a ``#:`` comment above an attribute, or after it on its line (the Sphinx form of
   an attribute's docstring, which griffe does not read), as its docstring.
 
@@ -42,6 +44,7 @@ _MATH = re.compile(r":math:`([^`]+)`")
 _MATH_DIRECTIVE = re.compile(r"^(?P<indent>\s*)\.\. math::[ \t]*(?P<inline>.*)$")
 _DOC_COMMENT = re.compile(r"^\s*#: ?(.*)$")
 _TRAILING_DOC_COMMENT = re.compile(r"\S.*?\s#: ?(.*)$")
+_LIST_ITEM = re.compile(r"^\s*(?:\d+\.|[*+-])\s+\S")
 _TABLE_BORDER = re.compile(r"^\s*=+(\s+=+)+\s*$")
 
 
@@ -93,9 +96,18 @@ def convert(text: str, obj: Object, loader: GriffeLoader) -> str:
 
 
 def _table_cell_text(line: str) -> str:
-    """A line of a reST table as plain text, every column where it was (roles and ``code`` unwrapped)."""
-    line = _ROLE.sub(lambda m: (m[3].rsplit(".", 1)[-1] if m[2] else m[3]).ljust(len(m[0])), line)
-    return re.sub(r"``([^`]+)``", lambda m: m[1].ljust(len(m[0])), line).rstrip()
+    """A line of a reST table as plain text: roles and ``code`` unwrapped, every column where it was."""
+    markup = re.compile(rf"{_ROLE.pattern}|``([^`]+)``")
+    pos = 0
+    while m := markup.search(line, pos):
+        text = m[4] if m[4] is not None else m[3].rsplit(".", 1)[-1] if m[2] else m[3]
+        rest = line[m.end() :]
+        gap = re.search(r"\s{2,}", rest)  # the gap before the next column keeps that column in place
+        if gap:
+            rest = rest[: gap.start()] + " " * (len(m[0]) - len(text)) + rest[gap.start() :]
+        line = line[: m.start()] + text + rest
+        pos = m.start() + len(text)
+    return line.rstrip()
 
 
 def _reference(target: str, short: bool, obj: Object, loader: GriffeLoader) -> str:
@@ -145,8 +157,40 @@ def _exists(path: str, loader: GriffeLoader) -> bool:
     return True
 
 
+def _lists(lines: list[str]) -> list[str]:
+    """Lines with the content of every list item indented by 4 past its marker, as Markdown wants.
+
+    reST indents a continuation by the marker's width (3 for ``1. ``, 2 for ``* ``);
+    Python-Markdown needs 4, or a paragraph or block after a blank line leaves the list.
+    """
+    out: list[str] = []
+    items: list[list[int]] = []  # open items: [indent of the marker, shift of their content, blank seen]
+    literal = -1  # indent of the line that opened a literal block ("...::", ".. math::"), or -1
+    for line in lines:
+        if not line.strip():
+            out.append(line)
+            for item in items:
+                item[2] = 1
+            continue
+        indent = len(line) - len(line.lstrip())
+        if literal >= 0 and indent > literal:  # inside a literal block: moved with its item, never parsed
+            out.append(" " * sum(item[1] for item in items) + line)
+            continue
+        literal = indent if line.rstrip().endswith("::") else -1
+        loose = False
+        while items and indent <= items[-1][0]:
+            loose = bool(items.pop()[2])
+        m = _LIST_ITEM.match(line)
+        if m and loose and out and out[-1].strip():
+            out.append("")  # the item before held a block: Markdown needs the blank line to end it
+        out.append(" " * sum(item[1] for item in items) + line)
+        if m:
+            items.append([indent, max(0, 4 - (m.end() - 1 - indent)), 0])
+    return out
+
+
 def _blocks(text: str, prose: Callable[[str], str]) -> str:
-    lines = text.split("\n")
+    lines = _lists(text.split("\n"))
     out: list[str] = []
     i = 0
     while i < len(lines):
