@@ -58,6 +58,7 @@ plugins:
         python:
           paths: [.]
           options:
+            preload_modules: [ckik_qp, solvers, experiments]
             docstring_style: google
             extensions:
               - docs/_ext/sphinx_roles.py:SphinxRoles

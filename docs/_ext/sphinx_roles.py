@@ -10,7 +10,9 @@ Markdown, so before a docstring is parsed this extension rewrites:
   the object's scope), then written as an *optional* autorefs link: a link when the
   target is rendered on the site, plain code otherwise (private helpers, modules
   without an API page, other libraries). A target inside the project that does not
-  exist is a warning, so ``mkdocs build --strict`` fails on a stale reference;
+  exist is a warning, so ``mkdocs build --strict`` fails on a stale reference (a
+  target in another project package is checked once that package is loaded:
+  ``preload_modules`` in ``mkdocs.yml`` loads all three);
 * ``:math:`x``` as inline code, and ``.. math::`` blocks as code blocks;
 * a paragraph ending in ``::`` (a reST literal block) as one ending in ``:``;
 * reST simple tables (``====  ====`` borders) as preformatted text;
@@ -51,13 +53,33 @@ _TABLE_BORDER = re.compile(r"^\s*=+(\s+=+)+\s*$")
 class SphinxRoles(Extension):
     """Rewrite every docstring of a package once the package is loaded."""
 
+    def __init__(self) -> None:
+        super().__init__()
+        #: References into project packages not loaded yet, ``(where, target, path)``: checked later.
+        self.pending: list[tuple[str, str, str]] = []
+        #: ``(where, target)`` already reported (a package loaded twice is rewritten twice).
+        self.reported: set[tuple[str, str]] = set()
+
     def on_package(self, *, pkg: Module, loader: GriffeLoader, **kwargs: Any) -> None:
         """Rewrite the docstrings of ``pkg`` and of every object defined in it."""
         for obj in _objects(pkg):
             if obj.docstring is None and obj.is_attribute and (comment := _doc_comment(obj)):
                 obj.docstring = Docstring(comment, lineno=obj.lineno, parent=obj)
             if obj.docstring is not None:
-                obj.docstring.value = convert(obj.docstring.value, obj, loader)
+                obj.docstring.value = convert(obj.docstring.value, obj, loader, self)
+        waiting = []
+        for where, target, path in self.pending:
+            if path.split(".", 1)[0] not in loader.modules_collection.members:
+                waiting.append((where, target, path))
+            elif not _exists(path, loader):
+                self.unresolved(where, target)
+        self.pending[:] = waiting
+
+    def unresolved(self, where: str, target: str) -> None:
+        """Report, once, that the docstring of ``where`` names ``target``, which does not exist."""
+        if (where, target) not in self.reported:
+            self.reported.add((where, target))
+            _log.warning("%s: cross-reference to %r does not resolve", where, target)
 
 
 def _objects(obj: Object) -> Iterator[Object]:
@@ -85,12 +107,12 @@ def _doc_comment(attr: Object) -> str | None:
     return "\n".join(comment) or None
 
 
-def convert(text: str, obj: Object, loader: GriffeLoader) -> str:
+def convert(text: str, obj: Object, loader: GriffeLoader, ext: SphinxRoles) -> str:
     """The Markdown form of one docstring of ``obj``."""
 
     def prose(line: str) -> str:
         line = _MATH.sub(lambda m: f"``{m[1]}``", line)
-        return _ROLE.sub(lambda m: _reference(m[3].strip(), bool(m[2]), obj, loader), line)
+        return _ROLE.sub(lambda m: _reference(m[3].strip(), bool(m[2]), obj, loader, ext), line)
 
     return _blocks(text, prose)
 
@@ -110,14 +132,17 @@ def _table_cell_text(line: str) -> str:
     return line.rstrip()
 
 
-def _reference(target: str, short: bool, obj: Object, loader: GriffeLoader) -> str:
+def _reference(target: str, short: bool, obj: Object, loader: GriffeLoader, ext: SphinxRoles) -> str:
     display = target.rsplit(".", 1)[-1] if short else target.lstrip(".")
     path = _resolve(target, obj, loader)
     if path is None:
-        _log.warning("%s: cross-reference to %r does not resolve", obj.path, target)
+        ext.unresolved(obj.path, target)
         return f"`{display}`"
-    if path.split(".", 1)[0] not in PROJECT:
+    top = path.split(".", 1)[0]
+    if top not in PROJECT:
         return f"`{display}`"
+    if top not in loader.modules_collection.members:
+        ext.pending.append((obj.path, target, path))
     return f'<autoref identifier="{path}" optional><code>{display}</code></autoref>'
 
 
