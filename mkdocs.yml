@@ -85,6 +85,7 @@ nav:
       - Sweeps: sweeps.md
       - Results: results.md
       - Tracking: tracking.md
+      - One control step at a time: control.md
       - Figures: figures.md
       - Reliability: reliability.md
   - API reference:
@@ -96,6 +97,7 @@ nav:
           - solve and solve_batch: api/ik/loop.md
           - Engine and rules: api/ik/engine.md
           - Tracking: api/ik/tracking.md
+          - Control step: api/ik/control.md
       - QP layer: api/qp.md
       - Linear algebra: api/linalg.md
       - Compiled code: api/compiled.md
