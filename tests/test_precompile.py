@@ -162,3 +162,30 @@ def test_precompile_compiles_in_worker_processes_and_later_processes_load_the_ca
     assert first == {"compiled": ["plugin_a:step_a", "plugin_b:step_b"], "workers": 2, "cached_after": [True, True]}
     second = run()
     assert second == {"compiled": [], "workers": 0, "cached_after": [True, True]}
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="compiles in worker processes")
+@pytest.mark.parametrize("how", ["script", "stdin"])
+def test_a_script_without_a_main_guard_compiles_in_workers(tmp_path: Path, how: str) -> None:
+    """multiprocessing's spawn re-imports the parent's main module: such a script broke the pool."""
+    pkg = tmp_path / "src"
+    pkg.mkdir()
+    (pkg / "plugin_a.py").write_text(_PLUGIN.format(name="step_a", value=1.0))
+    (pkg / "plugin_b.py").write_text(_PLUGIN.format(name="step_b", value=2.0))
+    env = {**os.environ, "NUMBA_CACHE_DIR": str(tmp_path / "cache"), "PYTHONPATH": str(ROOT)}
+    driver = textwrap.dedent(_DRIVER)  # top-level code, no `if __name__ == "__main__":`
+    if how == "script":
+        script = tmp_path / "study.py"
+        script.write_text(driver)
+        command, stdin = [sys.executable, str(script), str(pkg)], None
+    else:
+        command, stdin = [sys.executable, "-", str(pkg)], driver
+    out = subprocess.run(command, input=stdin, env=env, capture_output=True, text=True, timeout=600, cwd=tmp_path)
+    assert out.returncode == 0, out.stderr[-3000:]
+    report = json.loads(out.stdout.strip().splitlines()[-1])
+    assert report == {"compiled": ["plugin_a:step_a", "plugin_b:step_b"], "workers": 2, "cached_after": [True, True]}
+
+
+def test_lanes_are_the_longest_first_schedule() -> None:
+    assert pc.lanes_of(["a", "b", "c", "d"], [1.0, 5.0, 3.0, 3.0], 2) == [["b", "a"], ["c", "d"]]
+    assert pc.lanes_of(["a"], [1.0], 4) == [["a"]]

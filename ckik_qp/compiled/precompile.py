@@ -24,14 +24,14 @@ kernels never timed count :data:`UNTIMED_SECONDS`.
 
 from __future__ import annotations
 
+import contextlib
 import importlib
 import json
-import multiprocessing
 import os
+import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
-from concurrent.futures import ProcessPoolExecutor
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -109,6 +109,46 @@ def _compile_by_name(name: str) -> tuple[str, float]:
     t0 = time.perf_counter()
     resolve(name).compile()
     return name, time.perf_counter() - t0
+
+
+def lanes_of(names: Sequence[str], seconds: Sequence[float], workers: int) -> list[list[str]]:
+    """``names`` split over at most ``workers`` lanes, longest first, each to the least loaded lane.
+
+    The schedule :func:`makespan` measures; lanes left empty are dropped.
+    """
+    lanes: list[list[str]] = [[] for _ in range(max(workers, 1))]
+    load = [0.0] * len(lanes)
+    for s, name in sorted(zip(seconds, names, strict=True), key=lambda p: -p[0]):
+        i = load.index(min(load))
+        lanes[i].append(name)
+        load[i] += s
+    return [lane for lane in lanes if lane]
+
+
+def _compile_in_processes(lanes: list[list[str]]) -> dict[str, float]:
+    """Compile each lane's kernels, in order, in a fresh interpreter per lane; the seconds each took.
+
+    The workers are ``python -m ckik_qp.compiled.precompile NAME...``, started
+    with this process's ``sys.path``: unlike ``multiprocessing``'s spawn, they do
+    not import this process's main module, so a script that compiles without an
+    ``if __name__ == "__main__":`` guard (or code read from standard input) works.
+    A lane that fails reports nothing; its kernels are then compiled here.
+    """
+    env = dict(os.environ)
+    env["PYTHONPATH"] = os.pathsep.join([p for p in sys.path if p] + [env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-m", "ckik_qp.compiled.precompile", *lane], env=env, stdout=subprocess.PIPE, text=True
+        )
+        for lane in lanes
+    ]
+    measured: dict[str, float] = {}
+    for p in procs:
+        out, _ = p.communicate()
+        if p.returncode == 0 and out.strip():
+            with contextlib.suppress(ValueError):
+                measured.update({str(k): float(v) for k, v in json.loads(out.strip().splitlines()[-1]).items()})
+    return measured
 
 
 def _times_path() -> Path | None:
@@ -207,13 +247,13 @@ def precompile(
     done: list[str] = []
     if remote:
         # Fresh interpreters: numba and LLVM state are never shared across a fork.
-        context = multiprocessing.get_context("spawn")
-        with ProcessPoolExecutor(max_workers=lanes, mp_context=context) as pool:
-            for name, seconds in pool.map(_compile_by_name, [k.name for k in _longest_first(remote, times)]):
-                measured[name] = seconds
-                done.append(name)
+        names = [k.name for k in remote]
+        measured = _compile_in_processes(lanes_of(names, [times.get(n, UNTIMED_SECONDS) for n in names], lanes))
+        done += [k.name for k in remote if k.name in measured]
+        local += [k for k in remote if k.name not in measured]  # a failed worker: compile (and fail) here
         for k in remote:  # load what the workers compiled (milliseconds)
-            k.compile()
+            if k.name in measured:
+                k.compile()
     for k in local:
         t1 = time.perf_counter()
         k.compile()
@@ -223,5 +263,10 @@ def precompile(
     return PrecompileReport(tuple(done), cached, lanes, time.perf_counter() - t0)
 
 
-def _longest_first(kernels: Sequence[Compilable], times: dict[str, float]) -> list[Compilable]:
-    return sorted(kernels, key=lambda k: -times.get(k.name, UNTIMED_SECONDS))
+def _worker(names: Sequence[str]) -> None:
+    """``python -m ckik_qp.compiled.precompile NAME...``: compile each, print ``{name: seconds}`` as JSON."""
+    print(json.dumps(dict(_compile_by_name(n) for n in names)), flush=True)
+
+
+if __name__ == "__main__":
+    _worker(sys.argv[1:])
