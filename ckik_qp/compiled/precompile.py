@@ -247,8 +247,9 @@ def precompile(
     done: list[str] = []
     if remote:
         # Fresh interpreters: numba and LLVM state are never shared across a fork.
-        names = [k.name for k in remote]
-        measured = _compile_in_processes(lanes_of(names, [times.get(n, UNTIMED_SECONDS) for n in names], lanes))
+        remote_names = [k.name for k in remote]
+        seconds = [times.get(n, UNTIMED_SECONDS) for n in remote_names]
+        measured = _compile_in_processes(lanes_of(remote_names, seconds, lanes))
         done += [k.name for k in remote if k.name in measured]
         local += [k for k in remote if k.name not in measured]  # a failed worker: compile (and fail) here
         for k in remote:  # load what the workers compiled (milliseconds)
