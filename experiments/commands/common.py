@@ -2,10 +2,14 @@
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
+import signal
 import sys
+from collections.abc import Iterator
 from pathlib import Path
+from types import FrameType
 from typing import TYPE_CHECKING, Any
 
 from ckik_qp.exceptions import InvalidInput
@@ -78,3 +82,17 @@ def settings_overrides(items: list[str]) -> dict[str, Any]:
             raise InvalidInput("--set", item, "KEY=VALUE, e.g. theta_boundary=reflect")
         out[key.strip()] = parse_yaml(value, f"--set {key.strip()}")
     return out
+
+
+def _interrupt(signum: int, frame: FrameType | None) -> None:
+    raise KeyboardInterrupt
+
+
+@contextlib.contextmanager
+def sigterm_as_interrupt() -> Iterator[None]:
+    """Within the block, ``kill PID`` (SIGTERM) raises ``KeyboardInterrupt``: it stops as cleanly as Ctrl-C."""
+    previous = signal.signal(signal.SIGTERM, _interrupt)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGTERM, previous)

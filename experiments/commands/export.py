@@ -9,9 +9,9 @@ the number of rows and the path.
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-from types import FrameType
+
+from experiments.commands.common import sigterm_as_interrupt
 
 #: As :data:`experiments.sweeps.export.FORMATS` (which imports pandas; a test keeps them equal).
 FORMATS = ("parquet", "csv")
@@ -38,20 +38,14 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=run)
 
 
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     from experiments.sweeps.export import export_trials
 
-    previous = signal.signal(signal.SIGTERM, _terminate)  # `kill PID` removes the temporary file, as Ctrl-C does
     try:
-        result = export_trials(args.directory, args.format, args.out, sweep=args.sweep, force=args.force)
+        with sigterm_as_interrupt():  # `kill PID` removes the temporary file, as Ctrl-C does
+            result = export_trials(args.directory, args.format, args.out, sweep=args.sweep, force=args.force)
     except KeyboardInterrupt:
         print("ckik export: interrupted; no partial file is left", file=sys.stderr)
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     print(f"wrote {result.rows} row{'s' if result.rows != 1 else ''} to {result.path}")
     return 0

@@ -3,9 +3,9 @@
 from __future__ import annotations
 
 import argparse
-import signal
 import sys
-from types import FrameType
+
+from experiments.commands.common import sigterm_as_interrupt
 
 #: Names of :data:`experiments.sweeps.engine.ENGINES` (a test keeps the two equal).
 ENGINE_NAMES = ("batch", "loop")
@@ -45,10 +45,6 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.set_defaults(handler=run)
 
 
-def _terminate(signum: int, frame: FrameType | None) -> None:
-    raise KeyboardInterrupt
-
-
 def run(args: argparse.Namespace) -> int:
     from ckik_qp.exceptions import InvalidInput
     from experiments.config.sweep import load_sweep
@@ -63,17 +59,17 @@ def run(args: argparse.Namespace) -> int:
         config = config.with_strategies(args.strategy)
     if args.workers is not None and args.workers < 0:
         raise InvalidInput("--workers", args.workers, "an integer >= 0 (0: run in this process)")
-    previous = signal.signal(signal.SIGTERM, _terminate)  # `kill PID` stops as cleanly as Ctrl-C
     try:
-        summary = run_sweep(
-            config,
-            args.out,
-            workers=args.workers,
-            scheduler=args.scheduler,
-            quiet=args.quiet,
-            chunk_size=args.chunk_size,
-            engine=ENGINES[args.engine],
-        )
+        with sigterm_as_interrupt():  # `kill PID` stops as cleanly as Ctrl-C
+            summary = run_sweep(
+                config,
+                args.out,
+                workers=args.workers,
+                scheduler=args.scheduler,
+                quiet=args.quiet,
+                chunk_size=args.chunk_size,
+                engine=ENGINES[args.engine],
+            )
     except KeyboardInterrupt:
         with Store(args.out) as store:
             n = store.count(config.name)
@@ -83,8 +79,6 @@ def run(args: argparse.Namespace) -> int:
             file=sys.stderr,
         )
         return 130
-    finally:
-        signal.signal(signal.SIGTERM, previous)
     if not args.quiet:
         print(
             f"sweep {summary.name!r}: {summary.computed} rows computed ({summary.errors} errors), "
