@@ -3,14 +3,15 @@
 For each strategy, both follow the same iterations of Table III case #1 (the
 controller visits the loop's configurations bit for bit): the loop's time per
 iteration, :meth:`~ckik_qp.ik.control.Controller.step`'s time per call from
-Python, and their difference, the cost of stepping from Python. Medians of
-interleaved repeats; figures depend on the machine and its load and nothing
-asserts them.
+Python, and their difference, the cost of stepping from Python. Each figure is
+the fastest of many short interleaved repeats (loop, controller, loop, ...):
+on a shared machine the fastest repeat is the one least disturbed by other
+work, and interleaving exposes both to the same disturbances. Figures depend on
+the machine; nothing asserts them.
 """
 
 from __future__ import annotations
 
-import statistics
 import time
 from dataclasses import dataclass
 
@@ -42,7 +43,7 @@ class ControlRow:
     one_shot_us: float
 
 
-def control_row(name: str, iterations: int = 2000, repeats: int = 5) -> ControlRow:
+def control_row(name: str, iterations: int = 500, repeats: int = 21) -> ControlRow:
     """Time ``iterations`` iterations of ``name`` on Table III #1 in the loop and through a controller."""
     robot = paper()
     start = np.array(TABLE3[0][0])
@@ -67,7 +68,7 @@ def control_row(name: str, iterations: int = 2000, repeats: int = 5) -> ControlR
     for _ in range(shots):
         step(robot, name, start, target, settings)
     one_shot = (time.perf_counter() - t0) / shots * 1e6
-    loop_us, control_us = statistics.median(loop_times), statistics.median(control_times)
+    loop_us, control_us = min(loop_times), min(control_times)
     return ControlRow(name, iterations, loop_us, control_us, control_us - loop_us, one_shot)
 
 

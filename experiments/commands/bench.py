@@ -136,7 +136,10 @@ def run(args: argparse.Namespace) -> int:
 
         crows = [control_row(n) for n in names]
         out["control"] = [asdict(c) for c in crows]
-        text += ["## One control step from Python (Table III #1, 2000 iterations)", control_table(crows)]
+        text += [
+            "## One control step from Python (Table III #1, fastest of 21 interleaved repeats of 500 iterations)",
+            control_table(crows),
+        ]
     if args.json:
         print_json(out)
     else:
