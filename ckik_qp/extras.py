@@ -12,7 +12,9 @@ with the local process pool, and the QP backends ``activeset``, ``osqp``,
 * ``parquet`` (``pyarrow``): ``ckik export --format parquet``;
 * ``docs`` (``mkdocs``, ``mkdocs-material``, ``mkdocstrings[python]``): building the
   documentation site (``mkdocs build --strict``); nothing at run time;
-* ``dev``: every extra above, plus pytest, hypothesis, ruff and mypy (the test suite and CI's checks).
+* ``view`` (``plotly``): interactive HTML views of runs (``ckik view``);
+* ``dev``: every extra above, plus pytest, hypothesis, ruff, mypy and selenium (the test suite and CI's checks;
+  selenium drives the browser test of ``ckik view``).
 
 ``quadprog`` is GPL-2.0-or-later; ckik-qp is MIT and never imports it unless the
 ``quadprog`` backend is asked for.
@@ -32,6 +34,7 @@ EXTRAS: dict[str, tuple[str, ...]] = {
     "plots": ("matplotlib", "PIL"),
     "parquet": ("pyarrow",),
     "docs": ("mkdocs", "material", "mkdocstrings"),
+    "view": ("plotly",),
 }
 
 
