@@ -11,6 +11,6 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from experiments.commands import bench, export, fk, plot, plot_sweep, reproduce, run, sweep, table, track, warmup
+from experiments.commands import bench, export, fk, plot, plot_sweep, reproduce, run, sweep, table, track, view, warmup
 
-COMMANDS: list[ModuleType] = [fk, run, reproduce, plot, sweep, table, export, plot_sweep, bench, track, warmup]
+COMMANDS: list[ModuleType] = [fk, run, reproduce, plot, sweep, table, export, plot_sweep, bench, track, view, warmup]
