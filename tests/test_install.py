@@ -106,6 +106,7 @@ HEAVY = (
     "qpsolvers",
     "cvxpy",
     "pydantic",
+    "plotly",
     "solvers",
 )
 _PROBE = """

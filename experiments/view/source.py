@@ -102,10 +102,12 @@ def file_kind(data: Any, path: str) -> Kind:
         InvalidInput: The document is not a mapping, or has neither or both of ``cases:`` and ``paths:``.
     """
     if not isinstance(data, Mapping):
-        raise InvalidInput(path, type(data).__name__, _EXPECTED_FILE)
+        raise InvalidInput(path, data, f"a mapping: {_EXPECTED_FILE}")
     kinds = {kind for key, kind in KIND_KEYS.items() if key in data}
-    if len(kinds) != 1:
-        raise InvalidInput(path, f"top-level keys {sorted(map(str, data))}", _EXPECTED_FILE)
+    if not kinds:
+        raise InvalidInput(path, "a mapping with neither 'cases:' nor 'paths:'", _EXPECTED_FILE)
+    if len(kinds) > 1:
+        raise InvalidInput(path, "a mapping with both 'cases:' and 'paths:'", _EXPECTED_FILE)
     return kinds.pop()
 
 
