@@ -218,6 +218,9 @@ def test_the_command_writes_one_page_for_a_track_file_path(files: dict[str, Path
         rf"wrote {re.escape(str(out))}: \d+\.\d\d MB, path 'line', 2 strategies \(hqp-scaled, wln\), 30 frames\n",
         captured.err,
     )
+    umask = os.umask(0)
+    os.umask(umask)
+    assert out.stat().st_mode & 0o777 == 0o666 & ~umask  # an ordinary file, not a private temporary
     page = out.read_text()
     figure = _figure_of(page)
     assert len(figure["frames"]) == 30 == len(figure["layout"]["sliders"][0]["steps"])

@@ -74,8 +74,9 @@ def run(args: argparse.Namespace) -> int:
     view = build_view(source, frames)
     size = write_view(view, out, force=args.force)
     what = "case" if source.kind == "case" else "path"
+    n = len(source.runs)
     print(
-        f"wrote {out}: {size / 1e6:.2f} MB, {what} {source.name!r}, {len(source.runs)} strategies "
+        f"wrote {out}: {size / 1e6:.2f} MB, {what} {source.name!r}, {n} {'strategy' if n == 1 else 'strategies'} "
         f"({', '.join(source.labels)}), {len(view.indices)} frames",
         file=sys.stderr,
     )

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import html
 import os
-import tempfile
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -78,9 +77,10 @@ def build_view(source: ViewSource, frames_max: int = DEFAULT_FRAMES) -> View:
     titles = [[_scene_title(text, dom) for text, dom in zip(row, g.scenes, strict=True)] for row in scenes.titles]
     kind = "iterations" if source.kind == "case" else "control periods"
     longest = max(run.entries for run in source.runs)
+    n = len(source.runs)
     header = (
         f"<b>{html.escape(Path(source.file).name)}</b>, {'case' if source.kind == 'case' else 'path'} "
-        f"<b>{html.escape(source.name)}</b>: {len(source.runs)} strategies, {len(indices)} frames of "
+        f"<b>{html.escape(source.name)}</b>: {n} {'strategy' if n == 1 else 'strategies'}, {len(indices)} frames of "
         f"{longest - 1} {kind} (dt = {source.dt * 1e3:g} ms)"
     )
     layout: dict[str, Any] = {
@@ -151,16 +151,16 @@ def write_view(view: View, out: str | Path, *, force: bool = False) -> int:
     if path.exists() and not force:
         raise InvalidInput("--out", str(out), "a file that does not exist yet (or --force to overwrite it)")
     text = view_html(view).encode("utf-8")
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")  # created with the usual permissions (umask)
     try:
         path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    except OSError as e:
-        raise InvalidInput("--out", str(out), f"a writable file path ({type(e).__name__}: {e.strerror or e})") from None
-    try:
-        with os.fdopen(fd, "wb") as f:
+        with tmp.open("wb") as f:
             f.write(text)
         os.replace(tmp, path)
+    except OSError as e:
+        tmp.unlink(missing_ok=True)
+        raise InvalidInput("--out", str(out), f"a writable file path ({type(e).__name__}: {e.strerror or e})") from None
     except BaseException:
-        Path(tmp).unlink(missing_ok=True)
+        tmp.unlink(missing_ok=True)
         raise
     return len(text)
