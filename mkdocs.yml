@@ -87,6 +87,7 @@ nav:
       - Tracking: tracking.md
       - One control step at a time: control.md
       - Figures: figures.md
+      - Interactive views: view.md
       - Reliability: reliability.md
   - API reference:
       - api/index.md
@@ -115,3 +116,4 @@ nav:
           - Case files: api/experiments/runner.md
           - Configuration: api/experiments/config.md
           - Sweeps and the store: api/experiments/sweeps.md
+          - Interactive views: api/experiments/view.md

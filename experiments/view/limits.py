@@ -29,7 +29,14 @@ from numpy.typing import NDArray
 from ckik_qp.ik.results import Trace
 from ckik_qp.model.robot import Robot
 
-FREE, AT_LIMIT, HELD, CLAMPED = 0, 1, 2, 3
+#: State code: strictly inside the limits.
+FREE = 0
+#: State code: on a limit.
+AT_LIMIT = 1
+#: State code: held at a limit by the strategy in the update into the entry.
+HELD = 2
+#: State code: clipped into the limits by the loop's guard in the update into the entry.
+CLAMPED = 3
 #: Name of every state code.
 STATE_NAMES: tuple[str, ...] = ("free", "at a limit", "held by the strategy", "clamped by the loop's guard")
 #: Colour of every state code (``HELD`` and ``CLAMPED`` as ``HELD_COLOR`` and ``CLAMPED_COLOR`` of the figures).
