@@ -52,6 +52,9 @@ cases:
   - name: "#2"
     start: {TABLE3["#2"][0]}
     target: {{configuration: {TABLE3["#2"][1]}}}
+  - name: pose
+    start: {TABLE3["#1"][0]}
+    target: {{position: [10, -40, 150], axis_angle: [0.1, 0.0, 0.3]}}
 """
 
 # A short line from Table III #2's start (theta2 at its limit), 0.3 s of 1 ms periods.
@@ -163,7 +166,7 @@ def test_limits_are_marked_in_the_strip_and_the_scene_titles(case_view: View) ->
         assert any(" held" in f["layout"]["annotations"][1]["text"] for f in case_view.figure["frames"])
 
 
-def test_the_target_pose_and_the_start_are_drawn(case_view: View, track_view: View) -> None:
+def test_the_target_pose_and_the_start_are_drawn(files, case_view: View, track_view: View) -> None:
     names = {t["name"] for t in case_view.figure["data"]}
     assert {"start", "target", "target axes", "target configuration"} <= names
     target = next(t for t in case_view.figure["data"] if t["name"] == "target")
@@ -177,6 +180,13 @@ def test_the_target_pose_and_the_start_are_drawn(case_view: View, track_view: Vi
     drawn = [decode(track_view.figure["frames"][j]["data"][slot][a])[0] for a in "xyz"]
     np.testing.assert_allclose(drawn, track_view.source.target_positions[track_view.indices[j]], atol=1e-4)
     assert "target path" in {t["name"] for t in data}
+    # A target given as a pose has no configuration to draw, only its position and axes.
+    pose = build_view(load_source(files["cases"], "pose", ["drm"]), 5)
+    names = {t["name"] for t in pose.figure["data"]}
+    assert {"target", "target axes"} <= names and "target configuration" not in names
+    axes = next(t for t in pose.figure["data"] if t["name"] == "target axes")
+    tip = np.array([decode(axes[a])[0] for a in "xyz"])
+    np.testing.assert_allclose(tip, [10, -40, 150], atol=1e-4)  # the axes start at the target position
 
 
 def test_the_page_loads_no_script_from_anywhere(case_view: View) -> None:
@@ -252,7 +262,7 @@ def _figure_of(page: str) -> dict[str, Any]:
 @pytest.mark.parametrize(
     ("args", "message"),
     [
-        (["--case", "#9"], r"--case: got '#9', expected one of '#1', '#2' \(cases of .*cases.yaml\)"),
+        (["--case", "#9"], r"--case: got '#9', expected one of '#1', '#2', 'pose' \(cases of .*cases.yaml\)"),
         (
             ["--strategy", "nope"],
             r"--strategy: got 'nope', expected one of 'drm', 'crmrc', 'hqp', 'sns', 'wln' \(the file's strategy",

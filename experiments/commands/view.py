@@ -77,7 +77,7 @@ def run(args: argparse.Namespace) -> int:
     n = len(source.runs)
     print(
         f"wrote {out}: {size / 1e6:.2f} MB, {what} {source.name!r}, {n} {'strategy' if n == 1 else 'strategies'} "
-        f"({', '.join(source.labels)}), {len(view.indices)} frames",
+        f"({', '.join(source.labels)}), {len(view.indices)} frame{'' if len(view.indices) == 1 else 's'}",
         file=sys.stderr,
     )
     print(out)
