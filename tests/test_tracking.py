@@ -123,12 +123,12 @@ def test_tracking_plot_draws_the_trace_and_ckik_track_writes_figures(tmp_path, c
     pose = forward(robot, INTERIOR)
     tr = line(pose.position, pose.rotation, pose.position + np.array([0.0, 0.0, 3.0]), 20.0, 1e-3)
     results = [(n, track(robot, solvers.create(n), INTERIOR, tr, LoopSettings())) for n in ("crmrc", "drm")]
-    plot = plot_tracking("up", results, 1e-3)
+    plot = plot_tracking(robot, "up", tr, results, LoopSettings())
     for s, (_, res) in zip(plot.series, results, strict=True):
         np.testing.assert_array_equal(s.position_error, res.trace.position_error)
         np.testing.assert_array_equal(s.orientation_error, res.trace.orientation_error)
-    drawn = plot.figure.axes[0].lines[0].get_ydata()
-    np.testing.assert_array_equal(drawn, results[0][1].trace.position_error)
+    drawn = [ln for ln in plot.position_axes.lines if ln.get_gid() == "position:crmrc"][0].get_ydata()
+    np.testing.assert_array_equal(drawn, plot.ranges[0].clip(results[0][1].trace.position_error))
     f = tmp_path / "t.yaml"
     f.write_text(
         f"robot: paper\nstrategies: [drm]\npaths:\n  - {{name: a b, start: {INTERIOR.tolist()}, "

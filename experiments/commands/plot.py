@@ -1,4 +1,4 @@
-"""``ckik plot CASEFILE --out DIR [--case NAME]... [--format F] [--log]``: the figures of cases.
+"""``ckik plot CASEFILE --out DIR [--case NAME]... [--format F] [--linear] [--time-axis A]``: figures of cases.
 
 For every selected case (default: all), runs every strategy of the case file with
 the trace recorded and writes the paper-style overview (Fig. 5 / 6 layout) and its
@@ -23,6 +23,8 @@ if TYPE_CHECKING:
 #: Figure kinds, as in :data:`experiments.plots.case.KINDS` (matplotlib is imported
 #: only when a figure is made, so that other sub-commands start fast).
 KIND_NAMES: tuple[str, ...] = ("overview", "trajectories", "errors", "poses")
+#: As :data:`experiments.plots.style.TIME_SCALES`.
+TIME_AXES: tuple[str, ...] = ("auto", "linear", "log")
 
 
 def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
@@ -38,7 +40,16 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--case", action="append", metavar="NAME", help="plot this case (repeatable; default: all)")
     p.add_argument("--out", required=True, metavar="DIR", help="output folder (created)")
     p.add_argument("--format", default="png", help="png (default), svg or pdf")
-    p.add_argument("--log", action="store_true", help="logarithmic error axes")
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument("--log", action="store_true", help="logarithmic error axes (the default)")
+    scale.add_argument("--linear", action="store_true", help="linear error axes from 0 instead")
+    p.add_argument(
+        "--time-axis",
+        default="auto",
+        choices=TIME_AXES,
+        help="time axis: linear, log (linear up to 10 dt, logarithmic above), or auto (default: log when a "
+        "strategy converges within the first tenth of the run)",
+    )
     p.add_argument(
         "--kind",
         action="append",
@@ -67,9 +78,10 @@ def write_figures(
     out: str | Path,
     *,
     fmt: str = "png",
-    log: bool = False,
+    log: bool = True,
     kinds: Sequence[str] = KIND_NAMES,
     records: Sequence[RunRecord] | None = None,
+    time_axis: str = "auto",
 ) -> list[Path]:
     """Write the figures of every case of ``cf`` into ``out``.
 
@@ -77,9 +89,10 @@ def write_figures(
         cf: The case file (its cases and strategies).
         out: Output folder.
         fmt: ``png``, ``svg`` or ``pdf``.
-        log: Logarithmic error axes.
+        log: Logarithmic error axes (the default).
         kinds: Which figures (:data:`~experiments.plots.case.KINDS`).
         records: Runs of ``cf`` with traces; ``None`` runs the case file.
+        time_axis: ``auto``, ``linear`` or ``log`` time axis.
     """
     from experiments.plots.case import KINDS, case_records, write_case_figures
     from experiments.plots.style import check_format, file_stems
@@ -95,7 +108,16 @@ def write_figures(
     stems = file_stems([c.name for c in cf.cases])
     for case, stem in zip(cf.cases, stems, strict=True):
         paths += write_case_figures(
-            cf.robot, cf.settings, case, case_records(records, case.name), out, fmt=fmt, log=log, kinds=kinds, stem=stem
+            cf.robot,
+            cf.settings,
+            case,
+            case_records(records, case.name),
+            out,
+            fmt=fmt,
+            log=log,
+            kinds=kinds,
+            stem=stem,
+            time_axis=time_axis,
         )
     return paths
 
@@ -108,6 +130,7 @@ def run(args: argparse.Namespace) -> int:
     fmt = check_format(args.format)
     cf = select_cases(with_strategies(load_case_file(args.casefile), args.strategy), args.case)
     out = output_folder(args.out)
-    for path in write_figures(cf, out, fmt=fmt, log=args.log, kinds=args.kind or KIND_NAMES):
+    kinds = args.kind or KIND_NAMES
+    for path in write_figures(cf, out, fmt=fmt, log=not args.linear, kinds=kinds, time_axis=args.time_axis):
         print(path)
     return 0

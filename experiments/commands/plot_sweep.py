@@ -47,7 +47,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from experiments.plots.style import check_format
-    from experiments.plots.sweep import SWEEP_KINDS, default_by, sweep_frame, write_sweep_figures
+    from experiments.plots.sweep import SWEEP_KINDS, default_by, sweep_frame, sweep_title, write_sweep_figures
     from experiments.sweeps.store import load_sweeps, load_trials
 
     fmt = check_format(args.format)
@@ -64,7 +64,7 @@ def run(args: argparse.Namespace) -> int:
     df = load_trials(args.directory, args.sweep)
     by = default_by(sweeps) if args.by is None else (None if args.by == "none" else args.by)
     sf = sweep_frame(df, by, sweeps)
-    title = ", ".join(f"sweep {s.name!r}" for s in sweeps) + f": {len(df)} rows"
+    title = sweep_title(sweeps, len(df))
     for path in write_sweep_figures(sf, output_folder(args.out), fmt=fmt, kinds=kinds, title=title):
         print(path)
     return 0

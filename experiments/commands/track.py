@@ -39,9 +39,11 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         help="override a settings key, e.g. --set theta_boundary=reflect (repeatable)",
     )
     p.add_argument("--json", action="store_true", help="print a JSON list of records")
-    p.add_argument("--plot", metavar="DIR", help="also write one figure per path into DIR")
+    p.add_argument("--plot", metavar="DIR", help="also write one figure per path into DIR: track-<path>.<fmt>")
     p.add_argument("--format", default="png", help="figure format: png (default), svg or pdf")
-    p.add_argument("--log", action="store_true", help="logarithmic error axes in the figures")
+    scale = p.add_mutually_exclusive_group()
+    scale.add_argument("--log", action="store_true", help="logarithmic error axes in the figures (the default)")
+    scale.add_argument("--linear", action="store_true", help="linear error axes from 0 instead")
     p.set_defaults(handler=run)
 
 
@@ -71,7 +73,7 @@ def run(args: argparse.Namespace) -> int:
     stems: list[str] = []
     if args.plot:
         from experiments.plots.style import file_stems, save
-        from experiments.plots.tracking import plot_tracking
+        from experiments.plots.tracking import figure_name, plot_tracking
 
         stems = file_stems([c.name for c in tf.cases])
     for i, case in enumerate(tf.cases):
@@ -81,8 +83,8 @@ def run(args: argparse.Namespace) -> int:
             records.append({"path": case.name, **res.record(), "strategy": spec.label})
             results.append((spec.label, res))
         if args.plot:
-            fig = plot_tracking(case.name, results, tf.settings.dt, log=args.log).figure
-            written.append(save(fig, Path(args.plot) / f"track-{stems[i]}.{args.format}", args.format))
+            fig = plot_tracking(tf.robot, case.name, case.trajectory, results, tf.settings, log=not args.linear).figure
+            written.append(save(fig, Path(args.plot) / figure_name(stems[i], args.format), args.format))
     if args.json:
         print_json(records)
     else:

@@ -20,6 +20,7 @@ Schema (YAML)::
     clip_start: false              # true: clip a start outside the limits instead of failing
     cases:
       - name: table3-1
+        title: Table III #1, the paper's Fig. 5   # optional; heads the case's figures
         start: [62.7827, 0.4484, 1.4036, 1.9846, 2.0943, -1.0885]
         target: {configuration: [74.0130, 0.0147, 1.0412, 1.4377, 2.0389, 1.7679]}
       - name: pose-target
@@ -61,6 +62,7 @@ class CaseSpec(StrictModel):
     """One entry of ``cases:``."""
 
     name: str
+    title: str | None = None
     start: list[Real]
     target: TargetSpec
 
@@ -101,12 +103,15 @@ class Case:
         start: Start configuration (mm, rad).
         target: Target pose.
         target_configuration: The configuration the target was given as, if any.
+        title: What the case is, for the titles of its figures (``title:`` in the
+            file; e.g. which of the paper's figures it reproduces), if given.
     """
 
     name: str
     start: FloatArray
     target: Target
     target_configuration: FloatArray | None = None
+    title: str | None = None
 
 
 @dataclass(frozen=True)
@@ -201,7 +206,7 @@ def parse_case_file(data: Any, source: str = "<memory>") -> CaseFile:
         if spec.clip_start:
             start = robot.clip(start)
         target, q_target = build_target(robot, c.target, f"{where}.target")
-        cases.append(Case(c.name, start, target, q_target))
+        cases.append(Case(c.name, start, target, q_target, c.title))
     return CaseFile(robot, settings, strategies, tuple(cases), source)
 
 

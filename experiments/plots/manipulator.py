@@ -20,6 +20,7 @@ from typing import Literal, cast
 
 import numpy as np
 from matplotlib.lines import Line2D
+from matplotlib.ticker import MaxNLocator
 from mpl_toolkits.mplot3d import Axes3D  # type: ignore[import-untyped]
 
 from ckik_qp.exceptions import InvalidInput
@@ -27,7 +28,7 @@ from ckik_qp.model.kinematics import backbone, frames
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, drawable, new_figure, strategy_colors
+from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, drawable, look, new_figure
 from experiments.runner import RunRecord
 
 Role = Literal["start", "target", "final"]
@@ -167,6 +168,22 @@ def _cube(points: FloatArray, margin: float = 0.08) -> FloatArray:
 
 #: Most 3-D panels side by side in one row.
 MAX_COLUMNS = 3
+#: Size of one 3-D panel, inches (a panel of a 12-inch overview is as wide as its share of it).
+PANEL_WIDTH = 5.0
+PANEL_HEIGHT = 5.2
+#: Scale of the 3-D box inside its axes: below 1 leaves room for the tick and axis labels
+#: (matplotlib's layout does not measure them, and at 1 the z label is cut off at the right).
+ZOOM = 0.82
+
+
+def label_axes(ax: Axes3D) -> None:
+    """Axis labels in mm and readable ticks of a 3-D panel."""
+    ax.set_xlabel("x [mm]", labelpad=2)
+    ax.set_ylabel("y [mm]", labelpad=2)
+    ax.set_zlabel("z [mm]", labelpad=2)
+    ax.tick_params(labelsize="small", pad=0)
+    for axis in (ax.xaxis, ax.yaxis, ax.zaxis):
+        axis.set_major_locator(MaxNLocator(5))
 
 
 def pose_grid(n: int) -> tuple[int, int]:
@@ -183,7 +200,6 @@ def plot_poses(
     *,
     target_configuration: FloatArray | None = None,
     figure: Container | None = None,
-    colors: dict[str, str] | None = None,
     elevation: float = 22.0,
     azimuth: float = -58.0,
 ) -> PosePlot:
@@ -196,16 +212,14 @@ def plot_poses(
         target: The target pose (drawn as a frame triad).
         target_configuration: The target as a configuration, drawn dashed, if known.
         figure: Draw into this figure or sub-figure (default: a new figure).
-        colors: Strategy label -> colour (default: :func:`strategy_colors`).
         elevation: View elevation, degrees.
         azimuth: View azimuth, degrees.
     """
     if not records:
         raise InvalidInput("runs", list(records), "at least one run")
-    colors = colors or strategy_colors([r.label for r in records])
     n = len(records)
     rows, cols = pose_grid(n)
-    fig = figure if figure is not None else new_figure(4.4 * cols, 4.6 * rows + 0.4)
+    fig = figure if figure is not None else new_figure(PANEL_WIDTH * cols, PANEL_HEIGHT * rows + 0.5)
     axes: list[Axes3D] = []
     drawings: list[ManipulatorDrawing] = []
     for i, rec in enumerate(records):
@@ -220,17 +234,14 @@ def plot_poses(
                 )
             )
         drawings.append(
-            draw_manipulator(ax, robot, rec.result.configuration, color=colors[label], role="final", panel=label)
+            draw_manipulator(ax, robot, rec.result.configuration, color=look(label).color, role="final", panel=label)
         )
         res = rec.result
         err = f"$\\varepsilon_p$ = {res.position_error:.3g} mm, $\\varepsilon_R$ = {res.orientation_error:.3g} rad"
         head = "converged pose" if res.converged else "pose reached"
-        ax.set_title(drawable(f"{label}: {head} after {res.iterations} iterations\n{err}"), fontsize="small")
+        ax.set_title(drawable(f"{label}: {head} after {res.iterations} iterations\n{err}"), fontsize="medium")
         ax.view_init(elev=elevation, azim=azimuth)
-        ax.set_xlabel("x [mm]", fontsize="small")
-        ax.set_ylabel("y [mm]", fontsize="small")
-        ax.set_zlabel("z [mm]", fontsize="small")
-        ax.tick_params(labelsize="x-small")
+        label_axes(ax)
     pts = np.concatenate([np.concatenate(d.parts) for d in drawings] + [target.position[None, :], np.zeros((1, 3))])
     limits = _cube(pts)
     size = 0.08 * float(limits[0, 1] - limits[0, 0])
@@ -239,11 +250,13 @@ def plot_poses(
         ax.set_xlim(*limits[0])
         ax.set_ylim(*limits[1])
         ax.set_zlim(*limits[2])
-        ax.set_box_aspect((1.0, 1.0, 1.0))
+        ax.set_box_aspect((1.0, 1.0, 1.0), zoom=ZOOM)
     handles = [
         Line2D([], [], color=START_COLOR, lw=2.5, label="start"),
         Line2D([], [], color=TARGET_COLOR, lw=2.5, ls="--", label="target"),
     ]
-    handles += [Line2D([], [], color=colors[r.label], lw=2.5, label=drawable(f"final ({r.label})")) for r in records]
+    handles += [
+        Line2D([], [], color=look(r.label).color, lw=2.5, label=drawable(f"final ({r.label})")) for r in records
+    ]
     fig.legend(handles=handles, loc="outside lower center", ncols=min(len(handles), 6), fontsize="small")
     return PosePlot(fig, tuple(axes), tuple(drawings), limits)

@@ -4,21 +4,32 @@ Rows are grouped by strategy label and, optionally, by one more column ``by``
 (a grid column such as ``damping``, any other column, or a strategy parameter or
 loop setting looked up in ``parameters`` / ``settings``):
 
-* **convergence rate** per strategy (and per value of ``by``): ``k / n`` with the
-  95 % Wilson score interval (:func:`experiments.reports.sweep.wilson_interval`)
-  as error bars;
+* **convergence rate** per strategy (and per value of ``by``): ``k / n`` as a
+  marker with the 95 % Wilson score interval
+  (:func:`experiments.reports.sweep.wilson_interval`) as error bars, on a rate
+  axis fitted to the intervals (it starts at 0 only when some interval does), so
+  that the 96-99 % differences that matter are visible;
 * **iterations to converge**: the empirical CDF over *all* trials of a group,
   :math:`F(x) = \\#\\{\\text{converged with} \\le x \\text{ iterations}\\} / n`, so
   each curve ends at the group's convergence rate (x axis linear up to 10
   iterations and logarithmic above, up to ``max_iterations``);
 * **final errors**: final ``eps_p`` (mm) against final ``eps_R`` (rad), log-log,
-  converged trials as dots and the others as crosses, thresholds dashed (trials
-  that raised an error have no final error and are left out);
+  one panel per value of ``by``, thresholds dashed (a converged trial is one in
+  the lower left quadrant; not converged ones are drawn larger). Errors under the
+  floor of :func:`~experiments.plots.style.log_range` (an exact 0, a round-off
+  error of 1e-15) are drawn on it, its tick reads ``0`` (or ``≤10^k``) and each
+  panel says how many trials sit there. Trials that raised an error have no final
+  error and are left out;
 * **outcomes**: share of trials per outcome (converged or the failure reason) per
-  group, as stacked bars.
+  group, as stacked bars, the groups of each ``by`` value together under a heading.
 
-With several sweeps in one folder the strategy labels are prefixed by the sweep
-name (``sweep:label``).
+Every strategy label has the colour and marker of
+:func:`experiments.identity.strategy_style` (a variant such as ``hqp-scaled``:
+its family's colour, a hollow marker and a dash), and the strategies are in the
+order of :func:`experiments.identity.ordered`, never in the store's row order,
+so the same rows always give the same picture. With several sweeps in one folder
+the strategy labels are prefixed by the sweep name (``sweep:label``) and drawn as
+variants of their strategy.
 """
 
 from __future__ import annotations
@@ -36,7 +47,17 @@ from matplotlib.lines import Line2D
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.validation import BoolArray, FloatArray
-from experiments.plots.style import LIMIT_COLOR, Container, new_figure, save, strategy_colors
+from experiments.identity import StrategyStyle, ordered, strategy_style
+from experiments.plots.style import (
+    THRESHOLD_COLOR,
+    Container,
+    LogRange,
+    apply_log_range,
+    drawable,
+    log_range,
+    new_figure,
+    save,
+)
 from experiments.reports.sweep import wilson_interval
 from experiments.sweeps.store import FAILURES, SweepInfo, grid_column
 
@@ -54,8 +75,6 @@ OUTCOME_COLORS: dict[str, str] = {
 _DARK_OUTCOMES = frozenset({"converged", "stalled", "qp_failed", "non_finite", "error"})
 #: The figure kinds :func:`write_sweep_figures` can write.
 SWEEP_KINDS: tuple[str, ...] = ("overview", "convergence", "iterations", "errors", "outcomes")
-#: Smallest error drawn on the log axes (an exact zero is drawn here), mm or rad.
-ERROR_FLOOR = 1e-12
 
 
 @dataclass(frozen=True)
@@ -67,7 +86,8 @@ class SweepFrame:
             sweep name when there are several) and ``value`` (the ``by`` value, or
             ``None``).
         by: The grouping column, or ``None``.
-        strategies: Labels in run order.
+        strategies: Labels in the order of :func:`experiments.identity.ordered`
+            (independent of the rows' order and of the order the sweeps ran them).
         values: Distinct ``by`` values in ascending order (``(None,)`` without ``by``).
         position_tolerances: Distinct position thresholds of the rows, mm.
         orientation_tolerances: Distinct orientation thresholds of the rows, rad.
@@ -79,6 +99,13 @@ class SweepFrame:
     values: tuple[Any, ...]
     position_tolerances: tuple[float, ...]
     orientation_tolerances: tuple[float, ...]
+
+    def look(self, label: str) -> StrategyStyle:
+        """How ``label`` is drawn: its strategy's look; ``sweep:label`` as a variant of it."""
+        sweep, sep, strategy = label.partition(":")
+        if sep and sweep in set(self.rows["sweep"]) and self.rows["sweep"].nunique() > 1:
+            return strategy_style(f"{strategy}-{sweep}")
+        return strategy_style(label)
 
     def groups(self) -> list[tuple[str, Any, pd.DataFrame]]:
         """``(label, value, rows)`` of every non-empty group, values outer, strategies inner."""
@@ -159,15 +186,7 @@ def sweep_frame(df: pd.DataFrame, by: str | None = None, sweeps: Sequence[SweepI
             raise UnknownName("--by", by, sorted(set(df.columns) | names), "columns, parameters, settings")
     if any(isinstance(v, (list, dict)) for v in rows["value"]):
         raise InvalidInput("--by", by, "a column of single values (this one holds lists or mappings)")
-    order: list[str] = []
-    for info in sweeps:
-        for label in info.strategies:
-            name = f"{info.name}:{label}" if several else label
-            if name not in order:
-                order.append(name)
-    for label in rows["label"]:
-        if label not in order:
-            order.append(label)
+    order = _label_order(list(rows["label"]), several)
     present = set(rows["label"])
     values: list[Any] = []
     for v in rows["value"]:
@@ -185,6 +204,15 @@ def sweep_frame(df: pd.DataFrame, by: str | None = None, sweeps: Sequence[SweepI
         position_tolerances=tuple(tol_p),
         orientation_tolerances=tuple(tol_r),
     )
+
+
+def _label_order(labels: list[str], several: bool) -> list[str]:
+    """Labels in :func:`~experiments.identity.ordered` order; ``sweep:label`` by strategy, then sweep."""
+    if not several:
+        return ordered(labels)
+    pairs = {label: label.partition(":") for label in labels}
+    rank = {s: i for i, s in enumerate(ordered([p[2] for p in pairs.values()]))}
+    return sorted(set(labels), key=lambda label: (rank[pairs[label][2]], pairs[label][0]))
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -232,38 +260,82 @@ def convergence_rates(sf: SweepFrame) -> list[GroupRate]:
     return out
 
 
-def plot_convergence(
-    sf: SweepFrame, *, figure: Container | None = None, colors: dict[str, str] | None = None
-) -> ConvergencePlot:
-    """Grouped bars of the convergence rate (%) with 95 % Wilson intervals."""
-    colors = colors or strategy_colors(list(sf.strategies))
-    fig = figure if figure is not None else new_figure(max(6.0, 1.2 + 0.9 * len(sf.values) * len(sf.strategies)), 4.2)
+def rate_floor(rates: Sequence[GroupRate]) -> float:
+    """Lower end of the rate axis, %: 5 % steps under the lowest interval (0 when an interval reaches 2 %)."""
+    low = min((100 * r.low for r in rates), default=0.0)
+    return max(0.0, 5.0 * math.floor((low - 2.0) / 5.0))
+
+
+def _marker_kwargs(st: StrategyStyle, size: float) -> dict[str, Any]:
+    return {
+        "marker": st.mpl_marker,
+        "color": st.color,
+        "mec": st.color,
+        "mfc": "none" if st.dash != "solid" else st.color,
+        "ms": size,
+    }
+
+
+def _handles(sf: SweepFrame, *, line: bool = False, marker: bool = True) -> list[Line2D]:
+    out = []
+    for label in sf.strategies:
+        st = sf.look(label)
+        kw: dict[str, Any] = _marker_kwargs(st, 7.0) if marker else {"color": st.color}
+        out.append(Line2D([], [], ls=st.mpl_dash if line else "", lw=2.0, label=drawable(label), **kw))
+    return out
+
+
+def plot_convergence(sf: SweepFrame, *, figure: Container | None = None) -> ConvergencePlot:
+    """Convergence rate (%) with 95 % Wilson intervals per group, on an axis fitted to the intervals.
+
+    Each group is a marker (the strategy's) at ``k / n`` with its interval as an
+    error bar and ``k/n`` written above the plot; the groups of one ``by`` value
+    stand together, separated from the next by a line.
+    """
+    fig = figure if figure is not None else new_figure(max(6.0, 1.2 + 0.7 * len(sf.values) * len(sf.strategies)), 4.6)
     ax = fig.subplots()
     rates = convergence_rates(sf)
     width = 0.8 / len(sf.strategies)
-    upright = len(rates) > 6  # side by side, the count labels of narrow bars would overlap
+    lo = rate_floor(rates)
+    span = 100.0 - lo
     for r in rates:
         x = sf.values.index(r.value) + (sf.strategies.index(r.strategy) - (len(sf.strategies) - 1) / 2) * width
         err = [[100 * (r.rate - r.low)], [100 * (r.high - r.rate)]]
-        ax.bar(x, 100 * r.rate, width * 0.92, color=colors[r.strategy], yerr=err, capsize=3, ecolor="#333333")
+        st = sf.look(r.strategy)
+        ax.errorbar(
+            [x],
+            [100 * r.rate],
+            yerr=err,
+            ls="",
+            capsize=3,
+            elinewidth=1.4,
+            capthick=1.4,
+            gid=f"rate:{r.strategy}:{format_value(r.value)}",
+            **_marker_kwargs(st, 7.0),
+        )
         ax.text(
             x,
-            100 * r.high + 1.5,
+            100 + 0.03 * span,
             f"{r.converged}/{r.trials}",
             ha="center",
             va="bottom",
             fontsize="x-small",
-            rotation=90 if upright else 0,
+            rotation=90,
         )
+    for i in range(1, len(sf.values)):
+        ax.axvline(i - 0.5, color="#BBBBBB", lw=1.0)
+    ax.axhline(100.0, color="#BBBBBB", lw=0.8, ls=":")
     ax.set_xticks(range(len(sf.values)), [format_value(v) for v in sf.values] if sf.by else [""])
+    ax.set_xlim(-0.5, len(sf.values) - 0.5)
     if sf.by:
         ax.set_xlabel(sf.by)
-    ax.set_ylabel("converged [%] (95 % Wilson interval)")
-    ax.set_ylim(0, 122 if upright else 108)
-    ax.set_yticks(range(0, 101, 20))
+    ax.set_ylim(lo, 100 + 0.2 * span)
+    ticks = [t for t in ax.get_yticks() if lo <= t <= 100]
+    ax.set_yticks(ticks)
+    ax.set_ylabel("converged [%], 95 % Wilson interval" + (f" (axis from {lo:g} %)" if lo > 0 else ""))
     ax.grid(axis="y", alpha=0.3)
     ax.legend(
-        handles=_strategy_handles(sf, colors, "s"),
+        handles=_handles(sf),
         fontsize="small",
         loc="lower left",
         bbox_to_anchor=(0, 1.0),
@@ -273,10 +345,6 @@ def plot_convergence(
     legend_rows = -(-len(sf.strategies) // 4)
     ax.set_title("convergence rate", fontsize="medium", loc="left", pad=8 + 14 * legend_rows)
     return ConvergencePlot(fig, ax, tuple(rates))
-
-
-def _strategy_handles(sf: SweepFrame, colors: dict[str, str], marker: str) -> list[Line2D]:
-    return [Line2D([], [], color=colors[s], marker=marker, ls="", ms=8, label=s) for s in sf.strategies]
 
 
 # --------------------------------------------------------------------------- iterations CDF
@@ -317,11 +385,8 @@ def iteration_cdfs(sf: SweepFrame) -> list[IterationCDF]:
     return out
 
 
-def plot_iteration_cdf(
-    sf: SweepFrame, *, figure: Container | None = None, colors: dict[str, str] | None = None
-) -> CDFPlot:
+def plot_iteration_cdf(sf: SweepFrame, *, figure: Container | None = None) -> CDFPlot:
     """Fraction of trials converged within ``x`` iterations, per strategy (one panel per ``by`` value)."""
-    colors = colors or strategy_colors(list(sf.strategies))
     n = len(sf.values)
     cols = min(n, 4)
     rows = -(-n // cols)
@@ -340,7 +405,8 @@ def plot_iteration_cdf(
             y = np.append(y, y[-1])
         # earlier strategies drawn wider, so that identical curves stay visible
         lw = 1.4 + 1.6 * (len(sf.strategies) - 1 - sf.strategies.index(c.strategy)) / max(len(sf.strategies) - 1, 1)
-        ax.step(x, 100 * y, where="post", color=colors[c.strategy], lw=lw, gid=f"cdf:{c.strategy}:{c.value}")
+        st = sf.look(c.strategy)
+        ax.step(x, 100 * y, where="post", color=st.color, ls=st.mpl_dash, lw=lw, gid=f"cdf:{c.strategy}:{c.value}")
     for i, ax in enumerate(flat[:n]):
         ax.grid(alpha=0.3)
         ax.set_ylim(0, 102)
@@ -351,8 +417,7 @@ def plot_iteration_cdf(
         if i % cols == 0:
             ax.set_ylabel("converged within x [% of trials]")
     fig.supxlabel("x: iterations to converge (linear below 10, logarithmic above)", fontsize="small")
-    handles = [Line2D([], [], color=colors[s], lw=2, label=s) for s in sf.strategies]
-    flat[0].legend(handles=handles, loc="upper left", fontsize="x-small")
+    flat[0].legend(handles=_handles(sf, line=True, marker=False), loc="upper left", fontsize="x-small")
     fig.suptitle("iterations to converge (CDF over all trials)", fontsize="medium", x=0.02, ha="left")
     return CDFPlot(fig, tuple(flat[:n]), tuple(cdfs))
 
@@ -365,9 +430,18 @@ def _max_iterations(sf: SweepFrame) -> float:
 # --------------------------------------------------------------------------- final errors
 @dataclass(frozen=True)
 class ErrorPoints:
-    """Final errors of one strategy's trials (all ``by`` values pooled; ``error`` rows left out)."""
+    """Final errors of one group's trials (``error`` rows left out).
+
+    Attributes:
+        strategy: Label.
+        value: ``by`` value.
+        position_error: Final ``eps_p`` of every trial with a final error, mm.
+        orientation_error: Final ``eps_R``, rad.
+        converged: Whether each trial converged.
+    """
 
     strategy: str
+    value: Any
     position_error: FloatArray
     orientation_error: FloatArray
     converged: BoolArray
@@ -375,58 +449,107 @@ class ErrorPoints:
 
 @dataclass(frozen=True)
 class ScatterPlot:
-    """The final-error scatter and its points."""
+    """The final-error scatter: one panel per ``by`` value, its points and axis ranges.
+
+    Attributes:
+        figure: The figure drawn into.
+        axes: One axes per value of ``by`` (in :attr:`SweepFrame.values` order).
+        points: One entry per group.
+        position_range: The ``eps_p`` axis and its floor.
+        orientation_range: The ``eps_R`` axis and its floor.
+    """
 
     figure: Container
-    axes: Axes
+    axes: tuple[Axes, ...]
     points: tuple[ErrorPoints, ...]
+    position_range: LogRange
+    orientation_range: LogRange
 
 
 def error_points(sf: SweepFrame) -> list[ErrorPoints]:
-    """Final errors per strategy, rows without a final error dropped."""
+    """Final errors per group, rows without a final error dropped."""
     out = []
-    for label in sf.strategies:
-        g = sf.rows[sf.rows["label"] == label]
+    for label, value, g in sf.groups():
         ep = g["position_error"].to_numpy(dtype=float)
         er = g["orientation_error"].to_numpy(dtype=float)
         ok = np.isfinite(ep) & np.isfinite(er)
-        out.append(ErrorPoints(label, ep[ok], er[ok], g["converged"].to_numpy(dtype=bool)[ok]))
+        out.append(ErrorPoints(label, value, ep[ok], er[ok], g["converged"].to_numpy(dtype=bool)[ok]))
     return out
 
 
-def plot_final_errors(
-    sf: SweepFrame, *, figure: Container | None = None, colors: dict[str, str] | None = None
-) -> ScatterPlot:
-    """Final ``eps_p`` (mm) against final ``eps_R`` (rad), log-log, thresholds dashed."""
-    colors = colors or strategy_colors(list(sf.strategies))
-    fig = figure if figure is not None else new_figure(6.4, 5.0)
-    ax = fig.subplots()
+def plot_final_errors(sf: SweepFrame, *, figure: Container | None = None) -> ScatterPlot:
+    """Final ``eps_p`` (mm) against final ``eps_R`` (rad), log-log, one panel per ``by`` value."""
+    n = len(sf.values)
+    cols = min(n, 2)
+    rows = -(-n // cols)
+    fig = figure if figure is not None else new_figure(max(6.4, 4.2 * cols), 4.2 * rows + 1.4)
+    grid = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
+    flat = [a for row in grid for a in row]
+    for ax in flat[n:]:
+        ax.set_visible(False)
     points = error_points(sf)
-    for i, p in enumerate(points):
-        c = colors[p.strategy]
-        grow = 1.0 + 1.5 * (len(points) - 1 - i) / max(len(points) - 1, 1)  # earlier strategies larger
-        ep, er = np.maximum(p.position_error, ERROR_FLOOR), np.maximum(p.orientation_error, ERROR_FLOOR)
-        ok, bad = p.converged, ~p.converged
-        ax.scatter(ep[ok], er[ok], s=12 * grow, color=c, alpha=0.75, lw=0, gid=f"ok:{p.strategy}")
-        ax.scatter(ep[bad], er[bad], s=20 * grow, color=c, marker="x", lw=1.2, gid=f"fail:{p.strategy}")
-    for t in sf.position_tolerances:
-        ax.axvline(t, color=LIMIT_COLOR, ls="--", lw=1.0)
-    for t in sf.orientation_tolerances:
-        ax.axhline(t, color=LIMIT_COLOR, ls="--", lw=1.0)
-    ax.set_xscale("log")
-    ax.set_yscale("log")
-    ax.set_xlabel(r"final $\varepsilon_p$ [mm]")
-    ax.set_ylabel(r"final $\varepsilon_R$ [rad]")
-    ax.grid(alpha=0.3, which="major")
-    handles = _strategy_handles(sf, colors, "o")
+    rp = log_range([p.position_error for p in points], sf.position_tolerances or (0.01,))
+    rr = log_range([p.orientation_error for p in points], sf.orientation_tolerances or (0.01,))
+    for p in points:
+        ax = flat[sf.values.index(p.value)]
+        st = sf.look(p.strategy)
+        i = sf.strategies.index(p.strategy)
+        grow = 1.0 + 1.0 * (len(sf.strategies) - 1 - i) / max(len(sf.strategies) - 1, 1)  # earlier ones larger
+        ep, er = rp.clip(p.position_error), rr.clip(p.orientation_error)
+        face = "none" if st.dash != "solid" else st.color
+        for mask, size, alpha, kind in ((p.converged, 10, 0.55, "ok"), (~p.converged, 30, 0.9, "fail")):
+            ax.scatter(
+                ep[mask],
+                er[mask],
+                s=size * grow,
+                marker=st.mpl_marker,
+                facecolors=face,
+                edgecolors=st.color,
+                linewidths=0.8,
+                alpha=alpha,
+                gid=f"{kind}:{p.strategy}:{format_value(p.value)}",
+            )
+    for i, ax in enumerate(flat[:n]):
+        for t in sf.position_tolerances:
+            ax.axvline(t, color=THRESHOLD_COLOR, ls="--", lw=1.0)
+        for t in sf.orientation_tolerances:
+            ax.axhline(t, color=THRESHOLD_COLOR, ls="--", lw=1.0)
+        apply_log_range(ax, rp, "x")
+        apply_log_range(ax, rr, "y")
+        ax.grid(alpha=0.3, which="major")
+        here = [p for p in points if _same(p.value, sf.values[i])]
+        zp = sum(int(np.sum(p.position_error < rp.low)) for p in here)
+        zr = sum(int(np.sum(p.orientation_error < rr.low)) for p in here)
+        total = sum(p.position_error.size for p in here)
+        head = f"{sf.by} = {format_value(sf.values[i])}\n" if sf.by else ""
+        ax.set_title(
+            f"{head}on the floor: {zp} of {total} with {_floor_text(rp, 'p')}, {zr} with {_floor_text(rr, 'R')}",
+            fontsize="x-small",
+        )
+        if i % cols == 0:
+            ax.set_ylabel(r"final $\varepsilon_R$ [rad]")
+        if i // cols == rows - 1 or i + cols >= n:
+            ax.set_xlabel(r"final $\varepsilon_p$ [mm]")
+    handles = _handles(sf)
     handles += [
-        Line2D([], [], color="#555555", marker="o", ls="", label="converged"),
-        Line2D([], [], color="#555555", marker="x", ls="", label="not converged"),
-        Line2D([], [], color=LIMIT_COLOR, ls="--", label="threshold"),
+        Line2D([], [], color="#555555", marker="o", ls="", ms=3.5, label="converged (lower left quadrant)"),
+        Line2D([], [], color="#555555", marker="o", ls="", ms=6.5, label="not converged"),
+        Line2D([], [], color=THRESHOLD_COLOR, ls="--", label="threshold"),
     ]
-    ax.legend(handles=handles, fontsize="small", loc="best")
-    ax.set_title("final errors", fontsize="medium", loc="left")
-    return ScatterPlot(fig, ax, tuple(points))
+    fig.legend(handles=handles, fontsize="x-small", loc="outside lower center", ncols=4)
+    fig.suptitle(
+        "final errors (values under the floor, exact zeros included, are drawn on it)",
+        fontsize="medium",
+        x=0.02,
+        ha="left",
+    )
+    return ScatterPlot(fig, tuple(flat[:n]), tuple(points), rp, rr)
+
+
+def _floor_text(r: LogRange, index: str) -> str:
+    """``eps_p = 0`` or ``eps_p < 1e-08`` (mathtext): what the floor of an axis holds."""
+    name = rf"$\varepsilon_{index}$"
+    return f"{name} = 0" if r.floor_label == "0" else f"{name} < {r.low:.0e}"
 
 
 # --------------------------------------------------------------------------- outcomes
@@ -462,22 +585,41 @@ def outcome_counts(sf: SweepFrame) -> list[OutcomeCounts]:
 
 
 def plot_outcomes(sf: SweepFrame, *, figure: Container | None = None) -> OutcomePlot:
-    """Stacked horizontal bars: share of each outcome (%) per group."""
+    """Stacked horizontal bars: share of each outcome (%) per group, groups of a ``by`` value together."""
     counts = outcome_counts(sf)
-    fig = figure if figure is not None else new_figure(7.5, 1.4 + 0.32 * len(counts))
+    headed = sf.by is not None and len(sf.values) > 1
+    fig = figure if figure is not None else new_figure(7.5, 1.4 + 0.32 * (len(counts) + 1.2 * len(sf.values)))
     ax = fig.subplots()
     used = [o for o in OUTCOMES if any(c.counts[o] for c in counts)]
-    y = np.arange(len(counts))[::-1]
+    ys: list[float] = []
+    heads: list[tuple[float, str]] = []
+    y = 0.0
+    for value in sf.values:
+        if headed:
+            heads.append((y, f"{sf.by} = {format_value(value)}"))
+            y -= 1.0
+        for c in counts:
+            if _same(c.value, value):
+                ys.append(y)
+                y -= 1.0
+        y -= 0.4
+    yy = np.array(ys)
     left = np.zeros(len(counts))
     for o in used:
         share = np.array([100 * c.counts[o] / c.trials for c in counts])
-        ax.barh(y, share, left=left, color=OUTCOME_COLORS[o], label=o, height=0.75, gid=f"outcome:{o}")
-        for yi, li, si, c in zip(y, left, share, counts, strict=True):
+        ax.barh(yy, share, left=left, color=OUTCOME_COLORS[o], label=o, height=0.75, gid=f"outcome:{o}")
+        for yi, li, si, c in zip(yy, left, share, counts, strict=True):
             if si >= 8:
                 ink = "w" if o in _DARK_OUTCOMES else "k"
                 ax.text(li + si / 2, yi, str(c.counts[o]), ha="center", va="center", fontsize="x-small", color=ink)
         left += share
-    ax.set_yticks(y, [sf.group_name(c.strategy, c.value) for c in counts], fontsize="small")
+    for yh, text in heads:
+        ax.text(0.5, yh, text, ha="left", va="center", fontsize="small", fontweight="bold")
+    labels = [drawable(c.strategy if headed else sf.group_name(c.strategy, c.value)) for c in counts]
+    ax.set_yticks(yy, labels, fontsize="small")
+    for tick, c in zip(ax.get_yticklabels(), counts, strict=True):
+        tick.set_color(sf.look(c.strategy).color)
+    ax.set_ylim(min(ys) - 0.6, 0.6)
     ax.set_xlim(0, 100)
     ax.set_xlabel("share of trials [%]")
     ax.legend(fontsize="small", loc="lower left", bbox_to_anchor=(0, 1.0), ncols=len(used), frameon=False)
@@ -497,15 +639,34 @@ class SweepOverview:
     outcomes: OutcomePlot
 
 
+def sweep_title(sweeps: Sequence[SweepInfo], rows: int) -> str:
+    """A title that says what was swept: the sweeps, their grids' values, sampler, trials, seed and rows.
+
+    For example ``sweep 'strategies_uniform': 7 strategies x theta_boundary in {limit, reflect} x 1000
+    uniform pairs (seed 20261215) = 14000 rows``.
+    """
+    parts = []
+    for info in sweeps:
+        c = info.config
+        factors = [f"{len(info.strategies)} strategies"]
+        for axis in c.get("grid", []):
+            values = ", ".join(format_value(v) for v in axis.get("values", []))
+            factors.append(f"{grid_column(str(axis.get('key', '')))} in {{{values}}}")
+        sampler = c.get("sampler") or {}
+        kind = sampler.get("kind", "") if isinstance(sampler, dict) else ""
+        factors.append(f"{c.get('trials', '?')} {kind} pairs".replace("  ", " ") + f" (seed {c.get('seed', '?')})")
+        parts.append(f"sweep {info.name!r}: " + " x ".join(factors))
+    return drawable("; ".join(parts) + f" = {rows} rows")
+
+
 def plot_sweep_overview(sf: SweepFrame, *, title: str = "") -> SweepOverview:
     """Convergence (top left), iterations CDF (top right), final errors, outcomes (bottom)."""
-    colors = strategy_colors(list(sf.strategies))
     n_groups = len(sf.values) * len(sf.strategies)
-    fig = new_figure(13.0, 10.0 + 0.25 * max(0, n_groups - 6))
-    subs: Any = fig.subfigures(2, 2, width_ratios=[1, 1.15])
-    conv = plot_convergence(sf, figure=subs[0, 0], colors=colors)
-    cdf = plot_iteration_cdf(sf, figure=subs[0, 1], colors=colors)
-    errs = plot_final_errors(sf, figure=subs[1, 0], colors=colors)
+    fig = new_figure(14.0, 11.0 + 0.25 * max(0, n_groups - 6))
+    subs: Any = fig.subfigures(2, 2, width_ratios=[1, 1.1], height_ratios=[1, 1.1])
+    conv = plot_convergence(sf, figure=subs[0, 0])
+    cdf = plot_iteration_cdf(sf, figure=subs[0, 1])
+    errs = plot_final_errors(sf, figure=subs[1, 0])
     outs = plot_outcomes(sf, figure=subs[1, 1])
     if title:
         fig.suptitle(title, fontsize="large")
@@ -525,20 +686,23 @@ def write_sweep_figures(
         if k not in SWEEP_KINDS:
             raise UnknownName(f"kinds[{i}]", k, list(SWEEP_KINDS))
     folder = Path(out)
-    colors = strategy_colors(list(sf.strategies))
     paths = []
     for kind in kinds:
         figure: Container
         if kind == "overview":
             figure = plot_sweep_overview(sf, title=title).figure
         elif kind == "convergence":
-            figure = plot_convergence(sf, colors=colors).figure
+            figure = plot_convergence(sf).figure
         elif kind == "iterations":
-            figure = plot_iteration_cdf(sf, colors=colors).figure
+            figure = plot_iteration_cdf(sf).figure
         elif kind == "errors":
-            figure = plot_final_errors(sf, colors=colors).figure
+            figure = plot_final_errors(sf).figure
         else:
             figure = plot_outcomes(sf).figure
+        if kind != "overview" and title:
+            root = figure.get_figure(root=True)
+            if root is not None:
+                root.suptitle(title, fontsize="medium")
         name = f"sweep.{fmt}" if kind == "overview" else f"sweep-{kind}.{fmt}"
         paths.append(save(figure, folder / name, fmt))
     return paths
