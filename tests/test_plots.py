@@ -17,6 +17,7 @@ from ckik_qp.exceptions import InvalidInput
 from experiments.cli import main
 from experiments.config.cases import parse_case_file
 from experiments.config.yamlio import load_yaml
+from experiments.identity import strategy_style
 from experiments.plots import draw_manipulator, plot_errors, plot_poses, plot_trajectories, save
 from experiments.plots.case import KINDS, case_records, plot_case_overview
 from experiments.plots.errors import largest_rise_of
@@ -151,7 +152,8 @@ def test_error_plot_marks_the_divergence_of_crmrc_only(runs_2):
     assert by["crmrc"].clamped.all() and not by["drm"].clamped.any()
     assert any("crmrc diverges" in t.get_text() for t in plot.position_axes.texts)
     assert not any("drm diverges" in t.get_text() for t in plot.position_axes.texts)
-    assert plot_errors(records, cf.settings).position_axes.get_yscale() == "linear"
+    assert plot_errors(records, cf.settings).position_axes.get_yscale() == "log"  # the default
+    assert plot_errors(records, cf.settings, log=False).position_axes.get_yscale() == "linear"
 
 
 def test_largest_rise_locates_minimum_and_peak():
@@ -280,7 +282,7 @@ def test_reproduce_figures_prints_the_same_table(tmp_path, capsys, monkeypatch):
     assert main(["reproduce"]) == 0
     plain = capsys.readouterr().out
     figures = tmp_path / "figs"
-    assert main(["reproduce", "--figures", str(figures)]) == 0
+    assert main(["reproduce", "--figures", str(figures)]) == 0  # log error axes, auto time axis
     captured = capsys.readouterr()
     assert table(captured.out) == table(plain) and len(table(plain)) >= 4
     assert plain.splitlines()[0] == captured.out.splitlines()[0]
@@ -330,7 +332,7 @@ def sweep_rows(sweep_dir: Path):
 
 
 def test_sweep_convergence_rates_and_wilson_bars(sweep_rows):
-    from experiments.plots.sweep import plot_convergence, sweep_frame
+    from experiments.plots.sweep import format_value, plot_convergence, sweep_frame
     from experiments.reports.sweep import wilson_interval
 
     df, sweeps = sweep_rows
@@ -345,8 +347,10 @@ def test_sweep_convergence_rates_and_wilson_bars(sweep_rows):
         assert (r.trials, r.converged) == (len(g), k) == (10, k)
         assert (r.low, r.high) == pytest.approx(wilson_interval(k, 10))
         assert r.low <= r.rate <= r.high
-    heights = [p.get_height() for p in plot.axes.patches]
-    assert heights == pytest.approx([100 * r.rate for r in plot.rates])
+    for r in plot.rates:  # a marker at the rate, with the Wilson interval as its error bar
+        (marker,) = [ln for ln in plot.axes.lines if ln.get_gid() == f"rate:{r.strategy}:{format_value(r.value)}"]
+        assert marker.get_ydata()[0] == pytest.approx(100 * r.rate)
+        assert marker.get_color() == strategy_style(r.strategy).color
     pooled = plot_convergence(sweep_frame(df, None, sweeps))
     assert [r.trials for r in pooled.rates] == [20, 20]
 
@@ -372,9 +376,10 @@ def test_sweep_cdf_errors_and_outcomes_match_the_rows(sweep_rows):
             assert c.fraction[-1] == pytest.approx(g["converged"].mean())
             assert np.all(np.diff(c.fraction) > 0) and np.all(its <= 300)
     scatter = plot_final_errors(sf)
+    assert len(scatter.axes) == len(sf.values) == 2  # one panel per damping: groups are not mixed
     for p in scatter.points:
-        g = df[df["strategy"] == p.strategy]
-        assert p.position_error.size == len(g) == 20
+        g = df[(df["strategy"] == p.strategy) & (df["damping"] == p.value)]
+        assert p.position_error.size == len(g) == 10
         assert p.converged.sum() == g["converged"].sum()
         assert np.all(p.position_error[p.converged] < 0.01)
     outcomes = plot_outcomes(sf)
@@ -460,3 +465,305 @@ def test_different_case_names_never_write_the_same_figure_file(tmp_path):
         warnings.simplefilter("error")  # no "Glyph ... missing from font(s)" for 中文
         paths = write_figures(cf, tmp_path, kinds=["overview"])
     assert len(paths) == len(names) == len({p.name for p in paths}) == len(list(tmp_path.iterdir()))
+
+
+# ----------------------------------------------------------------------------- issue 17: what a reviewer sees
+
+
+def _colors_by_gid(fig, prefix: str) -> dict[str, str]:
+    """``gid -> colour`` of every line or collection whose gid starts with ``prefix``."""
+    from matplotlib.colors import to_hex
+
+    out = {}
+    for a in fig.findobj(lambda a: isinstance(a.get_gid(), str) and a.get_gid().startswith(prefix)):
+        if isinstance(a, Line2D):
+            out[a.get_gid()] = to_hex(a.get_color())
+        else:  # a scatter: its edge colour (hollow variants have no face)
+            out[a.get_gid()] = to_hex(a.get_edgecolor()[0])
+    return out
+
+
+@pytest.fixture(scope="module")
+def table3_2_full():
+    """Table III #2 with the paper's 10000 iterations: DRM converges at 0.189 s, CRMRC runs all 10 s."""
+    from experiments.commands.plot import select_cases
+    from experiments.config.cases import load_case_file
+    from experiments.runner import with_strategies
+
+    cf = select_cases(with_strategies(load_case_file(runner_config("paper_table3.yaml")), ["crmrc", "drm"]), ["#2"])
+    return cf, run_case_file(cf, record_trace=True)
+
+
+def runner_config(name: str) -> Path:
+    from experiments.runner import config_path
+
+    return config_path(name)
+
+
+def test_a_strategy_has_the_same_colour_in_every_figure_type(runs_2, sweep_rows):
+    """drm is drm's blue in the trajectories, errors, poses, sweep panels and the tracking figure."""
+    import solvers
+    from ckik_qp import LoopSettings
+    from ckik_qp.ik.tracking import track
+    from ckik_qp.model.paths import line
+    from experiments.plots.sweep import plot_sweep_overview, sweep_frame
+    from experiments.plots.tracking import plot_tracking
+
+    cf, records = runs_2
+    case = cf.cases[0]
+    ov = plot_case_overview(cf.robot, cf.settings, case, records)
+    sw = plot_sweep_overview(sweep_frame(sweep_rows[0], "damping", sweep_rows[1]))
+    robot = cf.robot
+    q0 = np.array([75.0, 0.3, 0.8, 0.4, 1.0, -0.8])
+    pose = forward(robot, q0)
+    tr = line(pose.position, pose.rotation, pose.position + np.array([0.0, 0.0, 2.0]), 20.0, 1e-3)
+    results = [(n, track(robot, solvers.create(n), q0, tr, LoopSettings())) for n in ("drm", "crmrc")]
+    tp = plot_tracking(robot, "up", tr, results, LoopSettings())
+    for label in ("crmrc", "drm"):
+        want = strategy_style(label).color.lower()
+        found = {
+            **_colors_by_gid(ov.figure, f"trajectory:{label}:"),
+            **_colors_by_gid(ov.figure, f"position:{label}"),
+            **_colors_by_gid(ov.figure, f"manipulator:{label}:final"),
+            **_colors_by_gid(sw.figure, f"rate:{label}:"),
+            **_colors_by_gid(sw.figure, f"cdf:{label}:"),
+            **_colors_by_gid(sw.figure, f"ok:{label}:"),
+            **_colors_by_gid(tp.figure, f"tip:{label}"),
+            **_colors_by_gid(tp.figure, f"position:{label}"),
+            **_colors_by_gid(tp.figure, f"trajectory:{label}:"),
+        }
+        kinds = {g.split(":")[0] for g in found}
+        assert kinds >= {"trajectory", "position", "manipulator", "rate", "cdf", "ok", "tip"}, kinds
+        assert set(found.values()) == {want}, (label, found)
+    # and the two strategies do not share a colour
+    assert strategy_style("crmrc").color != strategy_style("drm").color
+
+
+def _artists(fig) -> list[tuple[str, str, bytes]]:
+    """``(gid, colour, data)`` of every artist with a gid, in drawing order (a scatter's points as a set)."""
+    from matplotlib.colors import to_hex
+
+    out = []
+    for a in fig.findobj(lambda a: isinstance(a.get_gid(), str)):
+        if isinstance(a, Line2D):
+            color, data = to_hex(a.get_color()), np.asarray(a.get_xydata(), float)
+        elif hasattr(a, "get_offsets"):
+            edges = a.get_edgecolor()
+            color = to_hex(edges[0]) if len(edges) else ""
+            data = np.asarray(a.get_offsets(), float).reshape(-1, 2)
+            data = data[np.lexsort(data.T[::-1])] if data.size else data
+        else:
+            color, data = "", np.zeros(0)
+        out.append((a.get_gid(), color, np.round(data, 12).tobytes()))
+    return out
+
+
+def test_shuffled_rows_and_records_give_the_same_picture(runs_2, sweep_rows):
+    """The store's row order, the sweeps' and the records' order change nothing drawn."""
+    from experiments.plots.sweep import plot_sweep_overview, sweep_frame
+
+    df, sweeps = sweep_rows
+    shuffled = df.sample(frac=1.0, random_state=3).reset_index(drop=True)
+    assert not shuffled["strategy"].equals(df["strategy"])  # the shuffle did move rows
+    a = sweep_frame(df, "damping", sweeps)
+    b = sweep_frame(shuffled, "damping", list(reversed(sweeps)))
+    assert a.strategies == b.strategies == ("crmrc", "drm")
+    assert _artists(plot_sweep_overview(a).figure) == _artists(plot_sweep_overview(b).figure)
+    # a label first run later, or stored first, still gets its place by name
+    swapped = df.assign(strategy=df["strategy"].map({"crmrc": "wln", "drm": "crmrc"}))
+    assert sweep_frame(swapped, "damping", ()).strategies == ("crmrc", "wln")
+    cf, records = runs_2
+    one = plot_case_overview(cf.robot, cf.settings, cf.cases[0], records)
+    other = plot_case_overview(cf.robot, cf.settings, cf.cases[0], list(reversed(records)))
+    assert _artists(one.figure) == _artists(other.figure)
+    assert [ax.get_title() for ax in one.poses.axes] == [ax.get_title() for ax in other.poses.axes]
+
+
+def test_error_axes_are_log_with_the_thresholds_inside(table3_2_full):
+    cf, records = table3_2_full
+    plot = plot_errors(records, cf.settings)
+    for ax, thr in ((plot.position_axes, cf.settings.position_tolerance), (plot.orientation_axes, 0.01)):
+        assert ax.get_yscale() == "log"
+        low, high = ax.get_ylim()
+        assert low < thr / 2 and high > thr * 2, (low, high)
+        assert any(ln.get_gid() and ln.get_gid().startswith("threshold") for ln in ax.lines)
+    # the legend is outside the data: a figure legend, none on the axes
+    assert plot.position_axes.get_legend() is None and plot.figure.legends
+
+
+def _pixels(ax, t0: float, t1: float) -> float:
+    y = ax.get_ylim()[1]
+    return float(ax.transData.transform((t1, y))[0] - ax.transData.transform((t0, y))[0])
+
+
+def test_the_time_axis_shows_a_strategy_converging_at_0_19_s(table3_2_full):
+    """Fig. 6: DRM converges at 0.189 s of CRMRC's 10 s. On a linear axis that is 2 % of the width."""
+    cf, records = table3_2_full
+    drm = next(r for r in records if r.label == "drm")
+    assert drm.result.converged and drm.result.iterations == 189
+    ov = plot_case_overview(cf.robot, cf.settings, cf.cases[0], records)
+    assert ov.errors.time_scale == ov.trajectories.time_scale == "log"
+    ov.figure.canvas.draw()
+    for ax in (ov.errors.position_axes, ov.trajectories.axes[0]):
+        width = ax.get_window_extent().width
+        assert _pixels(ax, 0.0, 0.189) > 0.3 * width, (_pixels(ax, 0.0, 0.189), width)
+    linear = plot_errors(records, cf.settings, time_axis="linear")
+    linear.figure.canvas.draw()
+    ax = linear.position_axes
+    assert _pixels(ax, 0.0, 0.189) < 0.03 * ax.get_window_extent().width  # the defect this guards against
+
+
+def test_titles_name_the_paper_figure_and_the_case(table3_2_full):
+    cf, records = table3_2_full
+    ov = plot_case_overview(cf.robot, cf.settings, cf.cases[0], records)
+    title = ov.figure._suptitle.get_text()
+    assert "Fig. 6" in title and "case #2" in title and "theta_boundary = limit" in title
+    assert "Fig. 5" in load_yaml(runner_config("paper_table3.yaml"))["cases"][0]["title"]
+
+
+def test_activity_shading_is_one_colour_per_kind_everywhere(runs_2):
+    """'clamped' is the same grey in the trajectory strips and the error strip, 'held' the same yellow."""
+    from matplotlib.colors import to_hex
+
+    from experiments.plots.style import CLAMPED_COLOR, HELD_COLOR
+
+    cf, records = runs_2
+    ov = plot_case_overview(cf.robot, cf.settings, cf.cases[0], records)
+    strips = [s for s in ov.trajectories.strips if s is not None] + [ov.errors.activity_axes]
+    faces = set()
+    for ax in strips:
+        for c in ax.collections:
+            faces |= {to_hex(f, keep_alpha=True) for f in c.get_facecolor()}
+    assert faces == {to_hex(CLAMPED_COLOR, keep_alpha=True), to_hex(HELD_COLOR, keep_alpha=True)}
+    # two strategies at one limit at the same time stay apart: theta2's strip has a row per strategy
+    theta2 = ov.trajectories.strips[cf.robot.names.index("theta2")]
+    assert [t.get_text() for t in theta2.get_yticklabels()] == ["drm", "crmrc"]
+
+
+def test_sweep_rate_axis_is_fitted_to_the_intervals(sweep_rows):
+    from experiments.plots.sweep import plot_convergence, sweep_frame
+
+    df, sweeps = sweep_rows
+    high = df.copy()
+    high["converged"] = True
+    first = high.groupby(["strategy", "damping"]).head(1).index[:1]
+    high.loc[first, "converged"] = False  # every rate is 90 % or more
+    plot = plot_convergence(sweep_frame(high, "damping", sweeps))
+    assert min(r.rate for r in plot.rates) >= 0.9
+    low, top = plot.axes.get_ylim()
+    assert 0 < low <= 100 * min(r.low for r in plot.rates) and top > 100
+    none = df.copy()
+    none.loc[none["strategy"] == "crmrc", "converged"] = False
+    assert plot_convergence(sweep_frame(none, "damping", sweeps)).axes.get_ylim()[0] == 0
+
+
+def test_exact_zero_errors_sit_on_a_labelled_floor(sweep_rows):
+    from experiments.plots.sweep import plot_final_errors, sweep_frame
+
+    df, sweeps = sweep_rows
+    zeros = df.copy()
+    zeros.loc[zeros.index[:3], "position_error"] = 0.0
+    plot = plot_final_errors(sweep_frame(zeros, "damping", sweeps))
+    r = plot.position_range
+    assert r.zeros == r.below == 3 and r.floor_label == "0"
+    ax = plot.axes[0]
+    ax.figure.canvas.draw()
+    labels = {t.get_text() for t in ax.get_xticklabels()}
+    assert "0" in labels  # the floor is labelled as what it holds
+    assert ax.get_xlim()[0] < r.low  # and it is inside the view
+    drawn = np.concatenate([c.get_offsets()[:, 0] for c in ax.collections if c.get_offsets().size])
+    assert np.sum(drawn == r.low) >= 1 and drawn.min() == r.low  # zeros drawn on the floor, nothing below it
+    assert "on the floor: " in " ".join(a.get_title() for a in plot.axes)
+
+
+def test_sweep_overview_title_carries_the_grid(sweep_rows):
+    from experiments.plots.sweep import sweep_title
+
+    _, sweeps = sweep_rows
+    assert sweep_title(sweeps, 40) == (
+        "sweep 'small': 2 strategies x damping in {1e-06, 0.01} x 10 near_limit pairs (seed 5) = 40 rows"
+    )
+
+
+def test_outcomes_keep_each_group_together_under_a_heading(sweep_rows):
+    from experiments.plots.sweep import plot_outcomes, sweep_frame
+
+    df, sweeps = sweep_rows
+    plot = plot_outcomes(sweep_frame(df, "damping", sweeps))
+    heads = [t.get_text() for t in plot.axes.texts if t.get_fontweight() == "bold"]
+    assert heads == ["damping = 1e-06", "damping = 0.01"]
+
+
+def test_tracking_figure_draws_the_tip_path_the_joints_and_log_errors():
+    import solvers
+    from ckik_qp import LoopSettings
+    from ckik_qp.ik.tracking import track
+    from ckik_qp.model.paths import circle
+
+    robot = ROBOTS["paper"]
+    q0 = np.array([75.0, 0.3, 0.8, 0.4, 1.0, -0.8])
+    settings = LoopSettings(theta_boundary="reflect")
+    pose = forward(robot, q0)
+    tr = circle(pose.position, pose.rotation, 5.0, np.array([0.0, 0.0, 1.0]), 20.0, 1e-3, turns=0.25)
+    results = [(n, track(robot, solvers.create(n), q0, tr, settings)) for n in ("crmrc", "drm")]
+    from experiments.plots.tracking import plot_tracking
+
+    plot = plot_tracking(robot, "arc", tr, results, settings)
+    assert "theta_boundary = reflect" in plot.title and "'arc'" in plot.title
+    np.testing.assert_array_equal(plot.desired, tr.positions)
+    assert plot.projection == (0, 1)  # a circle about z is seen in the x-y plane
+    for s, (_, res) in zip(plot.series, results, strict=True):
+        np.testing.assert_allclose(s.tip, forward(robot, res.trace.q).position)
+        gap = np.linalg.norm(s.tip - tr.positions[: s.tip.shape[0]], axis=1)
+        np.testing.assert_allclose(gap, res.trace.position_error, atol=1e-9)  # the drawn path is what eps_p measures
+        xs, ys, zs = _line(plot.figure, f"tip:{s.label}").get_data_3d()
+        np.testing.assert_allclose(np.c_[xs, ys, zs], s.tip)
+    assert plot.position_axes.get_yscale() == plot.orientation_axes.get_yscale() == "log"
+    assert len(plot.trajectories.axes) == robot.n
+    theta = plot.trajectories.axes[robot.names.index("theta1")]
+    limits = {round(float(ln.get_ydata()[0]), 9) for ln in theta.get_lines() if ln.get_linestyle() == "--"}
+    assert limits == {0.0, round(float(robot.upper[2]), 9)}
+
+
+def test_documented_tracking_figures_are_the_files_the_command_writes():
+    """Every tracking image in the docs is ``DIR/track-<path>.png`` of a ``ckik track ... --plot DIR`` next to it."""
+    import re
+    import shlex
+
+    from experiments.config.tracking import load_tracking_file
+    from experiments.plots.style import file_stems
+    from experiments.plots.tracking import figure_name
+
+    root = Path(__file__).resolve().parents[1]
+    seen = 0
+    for doc in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        text = doc.read_text()
+        for m in re.finditer(r"!\[[^\]]*\]\(([^)]*track[^)]*\.png)\)", text):
+            image = (doc.parent / m.group(1)).resolve()
+            before = text[: m.start()]
+            commands = [shlex.split(c) for c in re.findall(r"^ckik track .*$", before, flags=re.M)]
+            assert commands, f"{doc.name}: no ckik track command before {m.group(1)}"
+            written = set()
+            for argv in commands:
+                folder = root / argv[argv.index("--plot") + 1]
+                tf = load_tracking_file(root / argv[2])
+                written |= {folder / figure_name(s, "png") for s in file_stems([c.name for c in tf.cases])}
+            assert image in {w.resolve() for w in written}, (doc.name, m.group(1))
+            assert image.exists(), image
+            seen += 1
+    assert seen >= 3
+
+
+def test_every_embedded_figure_has_its_command_next_to_it():
+    import re
+
+    root = Path(__file__).resolve().parents[1]
+    for doc in [root / "README.md", *sorted((root / "docs").glob("*.md"))]:
+        text = doc.read_text()
+        for m in re.finditer(r"!\[[^\]]*\]\(([^)]+\.png)\)", text):
+            image = (doc.parent / m.group(1)).resolve()
+            assert image.exists(), (doc.name, m.group(1))
+            folder = image.parent.relative_to(root).as_posix()
+            window = text[max(0, m.start() - 2500) : m.start()]
+            cmd = [ln for ln in window.splitlines() if re.match(r"^`?ckik (plot|plot-sweep|track|reproduce)", ln)]
+            assert any(folder in ln for ln in cmd), (doc.name, m.group(1), cmd)

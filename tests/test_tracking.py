@@ -127,7 +127,7 @@ def test_tracking_plot_draws_the_trace_and_ckik_track_writes_figures(tmp_path, c
     for s, (_, res) in zip(plot.series, results, strict=True):
         np.testing.assert_array_equal(s.position_error, res.trace.position_error)
         np.testing.assert_array_equal(s.orientation_error, res.trace.orientation_error)
-    drawn = [ln for ln in plot.position_axes.lines if ln.get_gid() == "position:crmrc"][0].get_ydata()
+    drawn = next(ln for ln in plot.position_axes.lines if ln.get_gid() == "position:crmrc").get_ydata()
     np.testing.assert_array_equal(drawn, plot.ranges[0].clip(results[0][1].trace.position_error))
     f = tmp_path / "t.yaml"
     f.write_text(

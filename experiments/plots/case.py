@@ -27,7 +27,7 @@ from ckik_qp.model.robot import Robot
 from experiments.config.cases import Case
 from experiments.plots.errors import ErrorPlot, end_times, plot_errors
 from experiments.plots.manipulator import PANEL_HEIGHT, PosePlot, plot_poses, pose_grid
-from experiments.plots.style import Container, drawable, file_stems, new_figure, save, time_scale
+from experiments.plots.style import Container, drawable, file_stems, in_label_order, new_figure, save, time_scale
 from experiments.plots.trajectories import TrajectoryPlot, plot_trajectories, variable_grid
 from experiments.runner import RunRecord
 
@@ -82,6 +82,7 @@ def plot_case_overview(
         log: Logarithmic error axes (the default).
         time_axis: ``auto``, ``linear`` or ``log`` time axis of (a) and (b).
     """
+    records = in_label_order(records, lambda r: r.label)
     n = len(records)
     pose_rows, _ = pose_grid(n)
     rows, _ = variable_grid(robot.n)

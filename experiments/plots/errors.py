@@ -51,6 +51,7 @@ from experiments.plots.style import (
     apply_log_range,
     apply_time_scale,
     drawable,
+    in_label_order,
     line_style,
     log_range,
     look,
@@ -177,6 +178,10 @@ def _legend_text(record: RunRecord, s: ErrorSeries) -> str:
     return drawable(f"{record.label}: {outcome}, largest rise {s.rise.amount:.3g} mm")
 
 
+def _label(record: RunRecord) -> str:
+    return record.label
+
+
 def end_times(records: Sequence[RunRecord], dt: float) -> tuple[list[float], float]:
     """The converged runs' end times and the longest run's, s (for :func:`~experiments.plots.style.time_scale`)."""
     lengths = [(r, float(r.result.trace.q.shape[0] - 1) * dt) for r in records if r.result.trace is not None]
@@ -202,6 +207,7 @@ def plot_errors(
     """
     if not records:
         raise InvalidInput("runs", list(records), "at least one run")
+    records = in_label_order(records, _label)
     n = len(records)
     fig = figure if figure is not None else new_figure(10.0, 6.8 + 0.3 * n)
     ax_p, ax_r, ax_a = fig.subplots(3, 1, sharex=True, height_ratios=[3, 3, 0.35 + 0.3 * n])

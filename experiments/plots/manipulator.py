@@ -28,7 +28,7 @@ from ckik_qp.model.kinematics import backbone, frames
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, drawable, look, new_figure
+from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, drawable, in_label_order, look, new_figure
 from experiments.runner import RunRecord
 
 Role = Literal["start", "target", "final"]
@@ -217,6 +217,7 @@ def plot_poses(
     """
     if not records:
         raise InvalidInput("runs", list(records), "at least one run")
+    records = in_label_order(records, lambda r: r.label)
     n = len(records)
     rows, cols = pose_grid(n)
     fig = figure if figure is not None else new_figure(PANEL_WIDTH * cols, PANEL_HEIGHT * rows + 0.5)

@@ -19,10 +19,10 @@ import hashlib
 import io
 import math
 import re
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, TypeVar
 
 import numpy as np
 from matplotlib.axes import Axes
@@ -37,7 +37,9 @@ from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
-from experiments.identity import StrategyStyle, strategy_style
+from experiments.identity import StrategyStyle, ordered, strategy_style
+
+T = TypeVar("T")
 
 #: Output formats of every plotting command.
 FORMATS: tuple[str, ...] = ("png", "svg", "pdf")
@@ -118,6 +120,16 @@ def save(figure: Container, path: str | Path, fmt: str = "png", *, dpi: int = DP
     metadata: dict[str, Any] = {"Software": None} if fmt == "png" else {"Date": None}
     fig.savefig(out, format=fmt, dpi=dpi, metadata=metadata)
     return out
+
+
+def in_label_order(items: Sequence[T], label: Callable[[T], str]) -> list[T]:
+    """``items`` sorted by their labels in :func:`experiments.identity.ordered` order (stable for equal labels).
+
+    Every figure draws its strategies in this order, so the panels, legends and
+    drawing order do not depend on the order of the records or of the store's rows.
+    """
+    rank = {name: i for i, name in enumerate(ordered([label(x) for x in items]))}
+    return sorted(items, key=lambda x: rank[label(x)])
 
 
 def look(label: str) -> StrategyStyle:

@@ -302,17 +302,10 @@ def plot_convergence(sf: SweepFrame, *, figure: Container | None = None) -> Conv
         x = sf.values.index(r.value) + (sf.strategies.index(r.strategy) - (len(sf.strategies) - 1) / 2) * width
         err = [[100 * (r.rate - r.low)], [100 * (r.high - r.rate)]]
         st = sf.look(r.strategy)
-        ax.errorbar(
-            [x],
-            [100 * r.rate],
-            yerr=err,
-            ls="",
-            capsize=3,
-            elinewidth=1.4,
-            capthick=1.4,
-            gid=f"rate:{r.strategy}:{format_value(r.value)}",
-            **_marker_kwargs(st, 7.0),
+        bars = ax.errorbar(
+            [x], [100 * r.rate], yerr=err, ls="", capsize=3, elinewidth=1.4, capthick=1.4, **_marker_kwargs(st, 7.0)
         )
+        bars[0].set_gid(f"rate:{r.strategy}:{format_value(r.value)}")
         ax.text(
             x,
             100 + 0.03 * span,

@@ -47,6 +47,7 @@ from experiments.plots.style import (
     activity_strip,
     apply_log_range,
     drawable,
+    in_label_order,
     line_style,
     log_range,
     marker_style,
@@ -157,6 +158,7 @@ def plot_tracking(
         log: Logarithmic error axes (the default; ``False``: linear from 0).
     """
     dt = settings.dt
+    results = in_label_order(results, lambda r: r[0])
     labels = [label for label, _ in results]
     n = len(results)
     rows, _ = variable_grid(robot.n)

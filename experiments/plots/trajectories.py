@@ -47,6 +47,7 @@ from experiments.plots.style import (
     activity_handles,
     activity_strip,
     apply_time_scale,
+    in_label_order,
     line_style,
     marker_style,
     new_figure,
@@ -166,15 +167,17 @@ def trace_series(robot: Robot, label: str, trace: Trace, dt: float) -> list[Vari
 
 
 def _target_lines(ax: Axes, value: float, *, wrap: bool) -> None:
-    """The target value, dotted; for an unbounded angle also every ``value + 2 pi k`` in view."""
+    """The target value, dotted, with a diamond at the right edge; for an unbounded angle every ``value + 2 pi k``."""
     values = [value]
     if wrap:
         lo, hi = ax.get_ylim()
         k = np.arange(math.floor((lo - value) / (2 * math.pi)), math.ceil((hi - value) / (2 * math.pi)) + 1)
         values = [float(v) for v in value + 2 * math.pi * k if lo <= v <= hi] or [value]
+    lo, hi = ax.get_ylim()
     for v in values:
         ax.axhline(v, color=TARGET_COLOR, ls=":", lw=1.2, gid="target")
-        ax.plot([1.0], [v], "D", color=TARGET_COLOR, ms=5, transform=ax.get_yaxis_transform(), clip_on=False)
+        if lo <= v <= hi:  # a marker outside the axes would count as a decoration of the layout
+            ax.plot([1.0], [v], "D", color=TARGET_COLOR, ms=5, transform=ax.get_yaxis_transform(), clip_on=False)
 
 
 def _limit_view(ax: Axes, lower: float, upper: float, values: Sequence[FloatArray], target: float | None) -> None:
@@ -231,6 +234,7 @@ def plot_trajectories(
     """
     if not records:
         raise InvalidInput("runs", list(records), "at least one run")
+    records = in_label_order(records, lambda r: r.label)
     traces = []
     for rec in records:
         if rec.result.trace is None:
