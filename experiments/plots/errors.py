@@ -287,7 +287,7 @@ def _mark_rise(ax: Axes, label: str, r: Rise, color: str, *, log: bool, right_ha
     ax.annotate(
         drawable(f"{label} diverges:\n+{r.amount:.3g} mm"),
         xy=(r.peak_time, middle),
-        xytext=(-6 if right_half else 6, 0),
+        xytext=(-12 if right_half else 8, 0),
         textcoords="offset points",
         ha="right" if right_half else "left",
         va="center",

@@ -490,7 +490,7 @@ def plot_final_errors(sf: SweepFrame, *, figure: Container | None = None) -> Sca
         grow = 1.0 + 1.0 * (len(sf.strategies) - 1 - i) / max(len(sf.strategies) - 1, 1)  # earlier ones larger
         ep, er = rp.clip(p.position_error), rr.clip(p.orientation_error)
         face = "none" if st.dash != "solid" else st.color
-        for mask, size, alpha, kind in ((p.converged, 10, 0.55, "ok"), (~p.converged, 30, 0.9, "fail")):
+        for mask, size, alpha, kind in ((p.converged, 10, 0.9, "ok"), (~p.converged, 30, 0.9, "fail")):
             ax.scatter(
                 ep[mask],
                 er[mask],
@@ -514,11 +514,13 @@ def plot_final_errors(sf: SweepFrame, *, figure: Container | None = None) -> Sca
         zp = sum(int(np.sum(p.position_error < rp.low)) for p in here)
         zr = sum(int(np.sum(p.orientation_error < rr.low)) for p in here)
         total = sum(p.position_error.size for p in here)
-        head = f"{sf.by} = {format_value(sf.values[i])}\n" if sf.by else ""
-        ax.set_title(
-            f"{head}on the floor: {zp} of {total} with {_floor_text(rp, 'p')}, {zr} with {_floor_text(rr, 'R')}",
-            fontsize="x-small",
+        head = f"{sf.by} = {format_value(sf.values[i])}: " if sf.by else ""
+        floor = (
+            f"\non the floor: {zp} with {_floor_text(rp, 'p')}, {zr} with {_floor_text(rr, 'R')}"
+            if rp.below or rr.below
+            else ", no error under the axes' floor"
         )
+        ax.set_title(f"{head}{total} trials{floor}", fontsize="x-small")
         if i % cols == 0:
             ax.set_ylabel(r"final $\varepsilon_R$ [rad]")
         if i // cols == rows - 1 or i + cols >= n:
