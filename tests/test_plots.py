@@ -767,3 +767,15 @@ def test_every_embedded_figure_has_its_command_next_to_it():
             window = text[max(0, m.start() - 2500) : m.start()]
             cmd = [ln for ln in window.splitlines() if re.match(r"^`?ckik (plot|plot-sweep|track|reproduce)", ln)]
             assert any(folder in ln for ln in cmd), (doc.name, m.group(1), cmd)
+
+
+def test_cli_plot_linear_and_time_axis_flags(case_file, tmp_path, capsys):
+    out = tmp_path / "f"
+    base = ["plot", str(case_file), "--case", "#2", "--kind", "errors", "--out", str(out)]
+    assert main([*base, "--linear"]) == 0
+    assert main([*base, "--time-axis", "log"]) == 0
+    assert (out / "case-2-errors.png").stat().st_size > 1000
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        main(["plot", str(case_file), "--out", str(out), "--log", "--linear"])
+    assert "not allowed with argument" in capsys.readouterr().err

@@ -5,7 +5,7 @@ error, eq. 4) in rad; both against simulated time ``k dt`` in s, one line per
 strategy in its own colour and dash, the convergence thresholds dashed. The error
 axes are logarithmic by default, over a range that always contains the thresholds
 (:func:`~experiments.plots.style.log_range`: a value under the floor, such as an
-exact 0, is drawn on the floor, whose tick then reads ``0`` or ``≤10^k``); the time
+exact 0, is drawn on the floor, whose tick then reads ``0`` or ``<10^k``); the time
 axis is linear, or logarithmic above ``10 dt`` when a run converges before a tenth
 of it (:func:`~experiments.plots.style.time_scale`), so that DRM's 0.19 s on Table
 III #2 spans about half of a 10 s axis instead of a few pixels.

@@ -179,7 +179,7 @@ class LogRange:
         below: How many drawn values lie below the floor.
         zeros: How many of those are exact zeros.
         floor_label: Tick label of the floor: ``"0"`` when every value below it is
-            an exact zero, else ``"≤1e-08"`` (written in mathtext).
+            an exact zero, else ``"<1e-08"`` (written in mathtext).
     """
 
     low: float
@@ -218,7 +218,7 @@ def log_range(arrays: Sequence[FloatArray], thresholds: Sequence[float], *, deca
     high = 10.0 ** math.ceil(math.log10(largest * 1.05))
     below = int(np.sum(flat < low))
     zeros = int(np.sum(flat == 0))
-    label = "0" if below == zeros else rf"$\leq 10^{{{round(math.log10(low))}}}$"
+    label = "0" if below == zeros else rf"$<10^{{{round(math.log10(low))}}}$"
     return LogRange(low, high, below, zeros, label)
 
 
@@ -226,7 +226,7 @@ def apply_log_range(ax: Axes, r: LogRange, axis: str = "y") -> None:
     """Make ``axis`` of ``ax`` logarithmic over ``r``, and label the floor when something is drawn on it.
 
     The floor keeps a little room below it, so points on it are not cut in half,
-    and its tick reads ``0`` (or ``≤10^k``) instead of a power of ten.
+    and its tick reads ``0`` (or ``<10^k``) instead of a power of ten.
     """
     set_scale, set_lim = (ax.set_yscale, ax.set_ylim) if axis == "y" else (ax.set_xscale, ax.set_xlim)
     set_scale("log")

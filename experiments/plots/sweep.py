@@ -17,7 +17,7 @@ loop setting looked up in ``parameters`` / ``settings``):
   one panel per value of ``by``, thresholds dashed (a converged trial is one in
   the lower left quadrant; not converged ones are drawn larger). Errors under the
   floor of :func:`~experiments.plots.style.log_range` (an exact 0, a round-off
-  error of 1e-15) are drawn on it, its tick reads ``0`` (or ``≤10^k``) and each
+  error of 1e-15) are drawn on it, its tick reads ``0`` (or ``<10^k``) and each
   panel says how many trials sit there. Trials that raised an error have no final
   error and are left out;
 * **outcomes**: share of trials per outcome (converged or the failure reason) per
