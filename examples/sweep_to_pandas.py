@@ -31,6 +31,7 @@ import numpy as np
 from matplotlib.ticker import NullFormatter
 
 from experiments.config.sweep import load_sweep
+from experiments.identity import strategy_style
 from experiments.sweeps.runner import run_sweep
 from experiments.sweeps.store import load_trials
 
@@ -80,7 +81,15 @@ def main(argv: list[str] | None = None) -> int:
     left.legend(title="theta_boundary", loc="upper center", ncol=2)
     for (strategy, boundary), rows in df[df.converged].groupby(["strategy", "theta_boundary"]):
         its = np.sort(rows.iterations.to_numpy())
-        right.step(its, np.arange(1, len(its) + 1) / args.trials, where="post", label=f"{strategy}, {boundary}")
+        look = strategy_style(strategy)  # the colour every ckik figure gives this strategy
+        right.step(
+            its,
+            np.arange(1, len(its) + 1) / args.trials,
+            where="post",
+            color=look.color,
+            ls="-" if boundary == "limit" else "--",
+            label=f"{strategy}, {boundary}",
+        )
     right.set(xscale="log", xlabel="iterations to converge", ylabel="fraction of pairs", title="converged by")
     right.xaxis.set_minor_formatter(NullFormatter())
     right.legend(fontsize=8)
