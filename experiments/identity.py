@@ -14,6 +14,10 @@ store, so regenerating a figure gives the same picture.
 * Any other label (a plugin) gets a colour, marker and dash chosen from a hash
   of the label (stable across runs, machines and Python versions).
 
+The marks that are not a strategy's (the start, the target, limits,
+thresholds, and the updates in which a variable was held or clipped) also have
+one colour each here, for the same reason.
+
 This module imports nothing beyond the standard library, so matplotlib figures
 and plotly views share it.
 """
@@ -76,6 +80,19 @@ MPL_MARKERS = {
     "star": "*",
 }
 MPL_DASHES = {"solid": "-", "dash": "--", "dot": ":", "dashdot": "-."}
+
+#: Updates in which the loop's guard had to clip a variable into its limits (``trace.clamped``).
+CLAMPED_COLOR = "#6E6E6E"
+#: Updates in which a strategy held a variable at a limit (``trace.held``).
+HELD_COLOR = "#E6C700"
+#: Limit lines.
+LIMIT_COLOR = "#777777"
+#: Thresholds (convergence tolerances) on error axes.
+THRESHOLD_COLOR = "#444444"
+#: The start configuration in manipulator drawings.
+START_COLOR = "#9A9A9A"
+#: The target configuration or pose.
+TARGET_COLOR = "#000000"
 
 _BASE = re.compile(r"^([A-Za-z0-9_]+)")
 

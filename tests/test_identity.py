@@ -36,3 +36,13 @@ def test_the_order_does_not_depend_on_the_input_order() -> None:
     labels = ["zeta", "wln", "hqp-scaled", "drm", "hqp", "alpha", "crmrc"]
     assert ordered(labels) == ["crmrc", "drm", "hqp", "hqp-scaled", "wln", "alpha", "zeta"]
     assert ordered(list(reversed(labels))) == ordered(labels)
+
+
+def test_figures_and_the_view_mark_held_and_clamped_updates_alike() -> None:
+    from experiments import identity
+    from experiments.view.limits import CLAMPED, HELD, STATE_COLORS
+
+    assert STATE_COLORS[HELD] == identity.HELD_COLOR and STATE_COLORS[CLAMPED] == identity.CLAMPED_COLOR
+    import experiments.plots.style as style
+
+    assert not hasattr(style, "HELD_COLOR") and not hasattr(style, "CLAMPED_COLOR")  # one definition only

@@ -42,8 +42,8 @@ from matplotlib.lines import Line2D
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.validation import BoolArray, FloatArray
+from experiments.identity import THRESHOLD_COLOR
 from experiments.plots.style import (
-    THRESHOLD_COLOR,
     Container,
     LogRange,
     activity_handles,

@@ -28,7 +28,8 @@ from ckik_qp.model.kinematics import backbone, frames
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-from experiments.plots.style import START_COLOR, TARGET_COLOR, Container, drawable, in_label_order, look, new_figure
+from experiments.identity import START_COLOR, TARGET_COLOR
+from experiments.plots.style import Container, drawable, in_label_order, look, new_figure
 from experiments.runner import RunRecord
 
 Role = Literal["start", "target", "final"]

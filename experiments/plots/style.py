@@ -37,7 +37,14 @@ from ckik_qp import validation as val
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
-from experiments.identity import StrategyStyle, ordered, strategy_style
+from experiments.identity import (
+    CLAMPED_COLOR,
+    HELD_COLOR,
+    LIMIT_COLOR,
+    StrategyStyle,
+    ordered,
+    strategy_style,
+)
 
 T = TypeVar("T")
 
@@ -51,21 +58,10 @@ PNG_COLORS = 256
 #: A figure or a sub-figure of a larger figure: every plot can draw into either.
 Container = Figure | SubFigure
 
-#: Updates in which the loop's guard had to clip a variable into its limits (``trace.clamped``),
-#: drawn opaque in this one colour in every figure (trajectory strips, error strips, tracking).
-CLAMPED_COLOR = "#6E6E6E"
-#: Updates in which a strategy held a variable at a limit (``trace.held``), likewise.
-HELD_COLOR = "#E6C700"
-#: Limit lines.
-LIMIT_COLOR = "#777777"
-#: The region beyond a position limit (shaded in trajectory panels).
+#: The region beyond a position limit (shaded in trajectory panels). The marks shared with the
+#: interactive view (clamped and held updates, limits, thresholds, start, target) are those of
+#: :mod:`experiments.identity`, drawn opaque in every figure.
 BEYOND_LIMIT_COLOR = "#E4E4E4"
-#: Thresholds (convergence tolerances) on error axes.
-THRESHOLD_COLOR = "#444444"
-#: Start configuration in manipulator drawings.
-START_COLOR = "#9A9A9A"
-#: Target configuration / pose in manipulator drawings and trajectories.
-TARGET_COLOR = "#000000"
 
 _GREEK = {"phi": r"\varphi", "theta": r"\theta", "delta": r"\delta"}
 

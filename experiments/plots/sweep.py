@@ -47,17 +47,8 @@ from matplotlib.lines import Line2D
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.validation import BoolArray, FloatArray
-from experiments.identity import StrategyStyle, ordered, strategy_style
-from experiments.plots.style import (
-    THRESHOLD_COLOR,
-    Container,
-    LogRange,
-    apply_log_range,
-    drawable,
-    log_range,
-    new_figure,
-    save,
-)
+from experiments.identity import THRESHOLD_COLOR, StrategyStyle, ordered, strategy_style
+from experiments.plots.style import Container, LogRange, apply_log_range, drawable, log_range, new_figure, save
 from experiments.reports.sweep import wilson_interval
 from experiments.sweeps.store import FAILURES, SweepInfo, grid_column
 

@@ -38,9 +38,9 @@ from ckik_qp.model.kinematics import forward
 from ckik_qp.model.paths import Trajectory
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import FloatArray
+from experiments.identity import TARGET_COLOR
 from experiments.plots.manipulator import ZOOM, label_axes
 from experiments.plots.style import (
-    TARGET_COLOR,
     Container,
     LogRange,
     activity_handles,

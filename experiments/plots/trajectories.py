@@ -39,10 +39,9 @@ from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.results import Trace
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
+from experiments.identity import LIMIT_COLOR, TARGET_COLOR
 from experiments.plots.style import (
     BEYOND_LIMIT_COLOR,
-    LIMIT_COLOR,
-    TARGET_COLOR,
     Container,
     activity_handles,
     activity_strip,

@@ -28,6 +28,7 @@ from numpy.typing import NDArray
 
 from ckik_qp.ik.results import Trace
 from ckik_qp.model.robot import Robot
+from experiments.identity import CLAMPED_COLOR, HELD_COLOR
 
 #: State code: strictly inside the limits.
 FREE = 0
@@ -39,8 +40,8 @@ HELD = 2
 CLAMPED = 3
 #: Name of every state code.
 STATE_NAMES: tuple[str, ...] = ("free", "at a limit", "held by the strategy", "clamped by the loop's guard")
-#: Colour of every state code (``HELD`` and ``CLAMPED`` as ``HELD_COLOR`` and ``CLAMPED_COLOR`` of the figures).
-STATE_COLORS: tuple[str, ...] = ("#FFFFFF", "#A6A6A6", "#E6C700", "#222222")
+#: Colour of every state code (``HELD`` and ``CLAMPED`` those of every figure, :mod:`experiments.identity`).
+STATE_COLORS: tuple[str, ...] = ("#FFFFFF", "#A6A6A6", HELD_COLOR, CLAMPED_COLOR)
 #: A variable within this fraction of its range of a limit is on it (Table III gives starts such as
 #: theta2 = 2.0943 "at its limit" 2pi/3, which is 4.5e-5 of the range away).
 TOLERANCE = 1e-4

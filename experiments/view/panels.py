@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from experiments.identity import strategy_style
+from experiments.identity import THRESHOLD_COLOR, strategy_style
 from experiments.view.arrays import typed, typed_2d
 from experiments.view.grid import Grid
 from experiments.view.limits import STATE_COLORS, STATE_NAMES, LimitStates
@@ -30,7 +30,6 @@ from experiments.view.sampling import CURVE_BUCKETS, bucket_edges, envelope_indi
 from experiments.view.scenes import STATE_SCALE, Animated
 from experiments.view.source import ViewSource
 
-THRESHOLD_COLOR = "#777777"
 CURSOR_COLOR = "#444444"
 #: The three panels: (x axis, y axis) names.
 AXES: tuple[tuple[str, str], ...] = (("x", "y"), ("x2", "y2"), ("x3", "y3"))

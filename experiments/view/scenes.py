@@ -32,15 +32,13 @@ import numpy as np
 from numpy.typing import NDArray
 
 from ckik_qp.validation import FloatArray
-from experiments.identity import strategy_style
+from experiments.identity import START_COLOR, TARGET_COLOR, strategy_style
 from experiments.view.animation import with_update
 from experiments.view.arrays import typed, xyz
 from experiments.view.geometry import TRIAD_FRACTION, backbone_parts, cube, highlighted, polyline, tip_frame, triad
 from experiments.view.limits import STATE_COLORS, LimitStates
 from experiments.view.source import ViewRun, ViewSource
 
-START_COLOR = "#9A9A9A"
-TARGET_COLOR = "#000000"
 #: Colours of the x, y and z axes of a frame.
 AXIS_COLORS: tuple[str, str, str] = ("#D62728", "#2CA02C", "#1F77B4")
 
