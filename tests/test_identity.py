@@ -45,4 +45,4 @@ def test_figures_and_the_view_mark_held_and_clamped_updates_alike() -> None:
     assert STATE_COLORS[HELD] == identity.HELD_COLOR and STATE_COLORS[CLAMPED] == identity.CLAMPED_COLOR
     import experiments.plots.style as style
 
-    assert not hasattr(style, "HELD_COLOR") and not hasattr(style, "CLAMPED_COLOR")  # one definition only
+    assert (style.HELD_COLOR, style.CLAMPED_COLOR) == (identity.HELD_COLOR, identity.CLAMPED_COLOR)
