@@ -165,17 +165,27 @@ def test_a_controller_reads_a_new_target_and_any_array_layout() -> None:
         np.testing.assert_array_equal(r.qd, a.qd)
 
 
-def test_results_do_not_alias_the_controller_buffers() -> None:
+@pytest.mark.parametrize("compiled", [True, False])
+def test_results_do_not_alias_each_other_or_the_controller(compiled: bool) -> None:
+    from ckik_qp.ik.control import ROWS
+
     robot = paper()
     start, goal = TABLE3["#1"]
     target = target_of(robot, goal)
-    c = Controller(robot, "crmrc")
-    r1 = c.step(start, target)
-    saved = (r1.q.copy(), r1.qd.copy(), r1.clipped.copy())
-    c.step(r1.q, target)
-    np.testing.assert_array_equal(r1.q, saved[0])
-    np.testing.assert_array_equal(r1.qd, saved[1])
-    np.testing.assert_array_equal(r1.clipped, saved[2])
+    c = Controller(robot, "crmrc", compiled=compiled)
+    results, saved, q = [], [], np.array(start)
+    for _ in range(2 * ROWS + 3):  # across new blocks of output rows
+        r = c.step(q, target)
+        results.append(r)
+        saved.append((r.q.copy(), r.qd.copy(), r.clipped.copy(), None if r.held is None else r.held.copy()))
+        q = r.q
+    for r, (q_, qd_, clipped_, held_) in zip(results, saved, strict=True):
+        np.testing.assert_array_equal(r.q, q_)
+        np.testing.assert_array_equal(r.qd, qd_)
+        np.testing.assert_array_equal(r.clipped, clipped_)
+        if held_ is not None:
+            np.testing.assert_array_equal(r.held, held_)
+    assert sum(bool(r.clipped.any()) for r in results) > 0  # CRMRC clamps here: the masks are exercised
 
 
 def test_bad_inputs_are_clear_errors() -> None:

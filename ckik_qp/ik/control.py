@@ -46,8 +46,7 @@ Example::
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike
@@ -77,9 +76,10 @@ NON_FINITE = rules.NON_FINITE  #: a NaN or an infinity in the Jacobian, error, t
 BAD_CONFIGURATION = 100  #: ``q`` has the wrong length, a non-finite entry or an entry outside the limits
 
 
-@dataclass(slots=True)
-class StepResult:
+class StepResult(NamedTuple):
     """One control step: the velocity to command, the next configuration, and why.
+
+    A named tuple (immutable, cheap to make): read its fields by name.
 
     Attributes:
         qd: ``(n,)`` the strategy's joint velocity, mm/s and rad/s (zeros when
@@ -96,8 +96,9 @@ class StepResult:
         clipped: ``(n,)`` the variables the guard clipped (for DRM and the QP this
             never happens; for CRMRC it is the clamp).
 
-    A mask with no entry set may be one read-only array that the controller
-    shares between its results; every other array is the result's own.
+    Every array is the result's own: each call writes into fresh rows of
+    blocks the controller allocates (:data:`ROWS` calls per block), never into
+    an earlier result's.
         scale: The uniform scaling coefficient of eq. (12) the strategy applied.
         status: The strategy's (or QP backend's) status text, ``"ok"`` normally.
         failure: ``None``, or :attr:`Failure.QP_FAILED <ckik_qp.ik.results.Failure.QP_FAILED>`
@@ -133,7 +134,9 @@ class _Buffers:
 
 
 #: Fields of a controller's buffers, in the order :func:`_new_buffers` takes them, and their kinds
-#: (``int``, ``float``, ``bool``: scalars; ``vector``, ``mask``, ``matrix``: float, bool and 2-D float arrays).
+#: (``int``, ``float``, ``bool``: scalars; ``vector``, ``mask``, ``matrix``, ``masks``: float, bool, 2-D float
+#: and 2-D bool arrays). Each call writes its outputs into a fresh row of the ``*_rows`` blocks (``qd``,
+#: ``held``, ``q_next`` and ``clipped`` are that row), so a result owns its arrays without a copy.
 BUFFER_FIELDS: tuple[tuple[str, str], ...] = (
     ("step_c", "int"),  # the compiled step's C-wrapper address (0 without a compiled step)
     ("step_jit", "int"),  # its numba-ABI address
@@ -155,11 +158,17 @@ BUFFER_FIELDS: tuple[tuple[str, str], ...] = (
     ("reflect", "bool"),  # any reflectable entry
     ("J", "matrix"),  # (6, n) Jacobian at q
     ("twist", "vector"),  # (6,) commanded [v; w]
-    ("qd", "vector"),  # (n,) the strategy's velocity
-    ("held", "mask"),  # (n,)
-    ("q_next", "vector"),  # (n,) the guarded update
-    ("clipped", "mask"),  # (n,)
+    ("qd", "vector"),  # (n,) the strategy's velocity: this call's row of qd_rows
+    ("held", "mask"),  # (n,) this call's row of held_rows
+    ("q_next", "vector"),  # (n,) the guarded update: this call's row of q_next_rows
+    ("clipped", "mask"),  # (n,) this call's row of clipped_rows
+    ("qd_rows", "matrix"),  # (ROWS, n) the qd of this block's calls
+    ("held_rows", "masks"),  # (ROWS, n)
+    ("q_next_rows", "matrix"),  # (ROWS, n)
+    ("clipped_rows", "masks"),  # (ROWS, n)
 )
+#: Calls of a controller per block of output rows (a new block is allocated after that many).
+ROWS = 256
 
 if HAVE_NUMBA:
     from numba import types
@@ -184,6 +193,7 @@ if HAVE_NUMBA:
         "vector": types.float64[::1],
         "mask": types.boolean[::1],
         "matrix": types.float64[:, ::1],
+        "masks": types.boolean[:, ::1],
     }
     _BUFFERS = _BuffersType([(name, _KINDS[kind]) for name, kind in BUFFER_FIELDS])
 
@@ -212,6 +222,10 @@ if HAVE_NUMBA:
         held: BoolArray,
         q_next: FloatArray,
         clipped: BoolArray,
+        qd_rows: FloatArray,
+        held_rows: BoolArray,
+        q_next_rows: FloatArray,
+        clipped_rows: BoolArray,
     ) -> Any:
         c: Any = structref.new(_BUFFERS)  # type: ignore[call-arg]  # numba's typing of intrinsics
         c.step_c = step_c
@@ -238,6 +252,10 @@ if HAVE_NUMBA:
         c.held = held
         c.q_next = q_next
         c.clipped = clipped
+        c.qd_rows = qd_rows
+        c.held_rows = held_rows
+        c.q_next_rows = q_next_rows
+        c.clipped_rows = clipped_rows
         return c
 
     _new_buffers: Any = jit(_new_buffers_py)
@@ -245,6 +263,30 @@ else:  # pragma: no cover - the no-numba environment runs it
 
     def _new_buffers(*values: Any) -> Any:
         return _Buffers(**{name: v for (name, _), v in zip(BUFFER_FIELDS, values, strict=True)})
+
+
+@jit_inline
+def _use_row(c: Any, k: int) -> None:
+    """Make row ``k`` of the output blocks this call's ``qd``, ``held``, ``q_next`` and ``clipped``."""
+    c.qd = c.qd_rows[k]
+    c.held = c.held_rows[k]
+    c.q_next = c.q_next_rows[k]
+    c.clipped = c.clipped_rows[k]
+
+
+@jit
+def _use_row_call(c: Any, k: int) -> None:
+    """:func:`_use_row` as a call from Python."""
+    _use_row(c, k)
+
+
+@jit
+def _set_blocks(c: Any, qd_rows: FloatArray, held_rows: BoolArray, q_next_rows: FloatArray, clipped_rows: Any) -> None:
+    """Give the buffers new output blocks (when a controller has used every row of the last ones)."""
+    c.qd_rows = qd_rows
+    c.held_rows = held_rows
+    c.q_next_rows = q_next_rows
+    c.clipped_rows = clipped_rows
 
 
 @jit_inline
@@ -283,19 +325,17 @@ def _advance(c: Any, q: FloatArray) -> tuple[int, float, int]:
 
 
 def _iteration_py(
-    c: Any, q: FloatArray, p_t: FloatArray, R_t: FloatArray
-) -> tuple[int, float, float, float, int, bool, bool]:
-    """One control iteration with the compiled step at ``c.step_c``/``c.step_jit``.
+    c: Any, q: FloatArray, p_t: FloatArray, R_t: FloatArray, k: int
+) -> tuple[int, float, float, float, int]:
+    """One control iteration with the compiled step at ``c.step_c``/``c.step_jit``, outputs in row ``k``.
 
-    Returns ``(code, eps_p, eps_R, scale, reflections, any clipped, any held)``;
-    on any code but :data:`STEPPED`, ``c.q_next = q``, ``c.qd = 0`` and neither
-    flag is set.
+    Returns ``(code, eps_p, eps_R, scale, reflections)``; on any code but
+    :data:`STEPPED`, ``c.q_next = q``, ``c.qd = 0`` and no variable is held or clipped.
     """
+    _use_row(c, k)
     code, e_p, e_r = _evaluate(c, q, p_t, R_t)
     scale = 1.0
     reflections = 0
-    clip = 0.0
-    held = False
     if code == STEPPED:
         step = step_at(c.step_c, c.step_jit)
         scale = step(
@@ -305,15 +345,14 @@ def _iteration_py(
         if c.state[STATUS] < 0.0:
             code = STEP_FAILED
         else:
-            code, clip, reflections = _advance(c, q)
-            for i in range(c.held.shape[0]):
-                held = held or c.held[i]
+            code, _clip, reflections = _advance(c, q)
     if code != STEPPED:
-        clip, held = 0.0, False
         for i in range(c.q_next.shape[0]):
             c.q_next[i] = q[i] if code != BAD_CONFIGURATION else math.nan
             c.qd[i] = 0.0
-    return code, e_p, e_r, scale, reflections, clip > 0.0, held
+            c.held[i] = False
+            c.clipped[i] = False
+    return code, e_p, e_r, scale, reflections
 
 
 @jit
@@ -332,6 +371,11 @@ _iteration: Any = jit(_iteration_py) if HAVE_NUMBA else None
 
 
 # ------------------------------------------------------------------ the Python side
+#: ``tuple.__new__``: makes a :class:`StepResult` from its 11 fields in one call (its ``__new__``
+#: takes them as Python arguments, a few hundred nanoseconds more).
+_new_result = tuple.__new__
+
+
 def _strategy(spec: Any) -> Strategy:
     """``spec`` itself when it is a :class:`Strategy`, else the strategy the default registry builds from it."""
     if isinstance(spec, Strategy):
@@ -365,6 +409,30 @@ class Controller:
         InvalidInput: A bad robot, strategy spec or settings.
     """
 
+    __slots__ = (
+        "_J",
+        "_R_t",
+        "_buffers",
+        "_call",
+        "_k",
+        "_kernel",
+        "_last_q",
+        "_lower",
+        "_orientation_tolerance",
+        "_p_t",
+        "_position_tolerance",
+        "_qd_max",
+        "_rows",
+        "_state",
+        "_status_text",
+        "_target",
+        "_twist",
+        "_upper",
+        "robot",
+        "settings",
+        "strategy",
+    )
+
     def __init__(
         self, robot: Robot, strategy: Any, settings: LoopSettings | None = None, *, compiled: bool = True
     ) -> None:
@@ -386,10 +454,9 @@ class Controller:
         self._state = np.zeros(entries)
         self._J = np.zeros((6, n))
         self._twist = np.zeros(6)
-        self._qd = np.zeros(n)
-        self._held = np.zeros(n, bool)
-        self._q_next = np.zeros(n)
-        self._clipped = np.zeros(n, bool)
+        blocks = _blocks(n)
+        self._rows = _rows_of(blocks)
+        self._k = 0  # the row of the next call
         self._lower = np.ascontiguousarray(lower, dtype=float)
         self._upper = np.array(robot.upper, dtype=float)
         self._qd_max = np.array(robot.qd_max, dtype=float)
@@ -414,19 +481,16 @@ class Controller:
             bool(reflectable.any()),
             self._J,
             self._twist,
-            self._qd,
-            self._held,
-            self._q_next,
-            self._clipped,
+            *(block[0] for block in blocks),  # qd, held, q_next, clipped: row 0 until the first call
+            *blocks,
         )
         self._call = _machine_code() if self._kernel is not None else None
         status_text = self._kernel.status_text if self._kernel is not None else ok_status
         self._status_text = None if status_text is ok_status else status_text  # None: always "ok"
-        self._none = np.zeros(n, bool)  # the mask of steps that hold or clip nothing, shared by their results
-        self._none.flags.writeable = False
         self._position_tolerance = cfg.position_tolerance
         self._orientation_tolerance = cfg.orientation_tolerance
         self._target: Any = None
+        self._last_q: Any = None
         self._p_t = np.zeros(3)
         self._R_t = np.eye(3)
         self.reset()
@@ -456,33 +520,53 @@ class Controller:
                 outside the limits (the message names it), or ``target`` is neither
                 a ``Target`` nor a configuration.
         """
-        if type(q) is not np.ndarray or q.dtype is not _F64 or q.ndim != 1 or not q.flags.c_contiguous:
+        if q is not self._last_q and (
+            type(q) is not np.ndarray or q.dtype is not _F64 or q.ndim != 1 or not q.flags.c_contiguous
+        ):  # (the q of the last result is known to be such an array)
             q = np.ascontiguousarray(self.robot.check_configuration(q, "q"))  # it may return a strided view
         if target is not self._target:
             self._use_target(target)
-        if self._call is not None:
-            code, e_p, e_r, scale, reflections, clipped, held = self._call(self._buffers, q, self._p_t, self._R_t)
-            status = "ok" if self._status_text is None else self._status_text(self._state)
-            held_mask: BoolArray | None = self._held.copy() if held else self._none
+        k = self._k
+        if k == ROWS:  # every row of the output blocks is some earlier result's: new blocks
+            k = self._new_blocks()
+        self._k = k + 1
+        qd_rows, held_rows, q_next_rows, clipped_rows = self._rows
+        call = self._call
+        if call is not None:
+            code, e_p, e_r, scale, reflections = call(self._buffers, q, self._p_t, self._R_t, k)
+            text = self._status_text
+            status = "ok" if text is None else text(self._state)
+            held: BoolArray | None = held_rows[k]
         else:
-            code, e_p, e_r, scale, reflections, status, held_mask = self._python_step(q)
-            clipped = code == STEPPED and bool(self._clipped.any())
+            code, e_p, e_r, scale, reflections, status, held = self._python_step(q, k)
         if code == BAD_CONFIGURATION:
             self.robot.check_configuration(q, "q")  # raises with the offending entry
             raise InvalidInput("q", np.asarray(q).tolist(), f"a configuration of {self.robot.n} finite values")
-        return StepResult(
-            self._qd.copy(),
-            self._q_next.copy(),
-            e_p,
-            e_r,
-            e_p < self._position_tolerance and e_r < self._orientation_tolerance,
-            held_mask,
-            self._clipped.copy() if clipped else self._none,
-            scale,
-            status,
-            None if code == STEPPED else (Failure.QP_FAILED if code == STEP_FAILED else Failure.NON_FINITE),
-            reflections,
+        q_next = q_next_rows[k]
+        self._last_q = q_next
+        return _new_result(
+            StepResult,
+            (
+                qd_rows[k],
+                q_next,
+                e_p,
+                e_r,
+                e_p < self._position_tolerance and e_r < self._orientation_tolerance,
+                held,
+                clipped_rows[k],
+                scale,
+                status,
+                None if code == STEPPED else (Failure.QP_FAILED if code == STEP_FAILED else Failure.NON_FINITE),
+                reflections,
+            ),
         )
+
+    def _new_blocks(self) -> int:
+        """Allocate new output blocks (the old rows stay with the results that hold them); returns row 0."""
+        blocks = _blocks(self.robot.n)
+        _set_blocks(self._buffers, *blocks)
+        self._rows = _rows_of(blocks)
+        return 0
 
     def _use_target(self, target: Any) -> None:
         """Read ``target`` into the controller (a ``Target``'s own arrays when they are C-contiguous)."""
@@ -495,21 +579,26 @@ class Controller:
         self._R_t = R if R.flags.c_contiguous and R.dtype is _F64 else np.ascontiguousarray(R, dtype=float)
         self._target = target
 
-    def _python_step(self, q: FloatArray) -> tuple[int, float, float, float, int, str, BoolArray | None]:
+    def _python_step(self, q: FloatArray, k: int) -> tuple[int, float, float, float, int, str, BoolArray | None]:
         """One iteration through :meth:`Strategy.compute` (strategies without a compiled step, or no numba)."""
         b = self._buffers
+        _use_row_call(b, k)
         code, e_p, e_r = _evaluate_call(b, q, self._p_t, self._R_t)
         scale, reflections, status, held = 1.0, 0, "ok", None
         if code == STEPPED:
-            code, scale, status, held = self._compute(q)
+            code, scale, status, held = self._compute(q, k)
             if code == STEPPED:
                 code, _clip, reflections = _advance_call(b, q)
         if code != STEPPED:
-            self._qd[:] = 0.0
-            self._q_next[:] = q if code != BAD_CONFIGURATION else np.nan
+            qd_rows, held_rows, q_next_rows, clipped_rows = self._rows
+            qd_rows[k][:] = 0.0  # (the rows are views: write into them)
+            q_next_rows[k][:] = q if code != BAD_CONFIGURATION else np.nan
+            held_rows[k][:] = False
+            clipped_rows[k][:] = False
+            held = None
         return code, e_p, e_r, scale, reflections, status, held
 
-    def _compute(self, q: FloatArray) -> tuple[int, float, str, BoolArray | None]:
+    def _compute(self, q: FloatArray, k: int) -> tuple[int, float, str, BoolArray | None]:
         """The strategy's ``compute`` on this iteration's problem, checked as the loop checks it."""
         robot = self.robot
         problem = StepProblem(
@@ -526,13 +615,25 @@ class Controller:
         if isinstance(arrays, str):
             return NON_FINITE, 1.0, arrays, None
         qd, held = arrays
-        self._qd[:] = qd
-        if held.shape[0] > 0:
-            self._held[:] = held
-        return STEPPED, float(result.scale), result.status, (held.copy() if held.shape[0] > 0 else None)
+        qd_rows, held_rows = self._rows[0], self._rows[1]
+        qd_rows[k][:] = qd  # (the rows are views: write into them)
+        if held.shape[0] == 0:
+            return STEPPED, float(result.scale), result.status, None
+        held_rows[k][:] = held
+        return STEPPED, float(result.scale), result.status, held_rows[k]
 
     def __repr__(self) -> str:
         return f"Controller({self.robot.name!r}, {self.strategy!r})"
+
+
+def _blocks(n: int) -> tuple[FloatArray, BoolArray, FloatArray, BoolArray]:
+    """New output blocks of :data:`ROWS` rows for ``n`` variables: ``qd``, ``held``, ``q_next``, ``clipped``."""
+    return np.zeros((ROWS, n)), np.zeros((ROWS, n), bool), np.zeros((ROWS, n)), np.zeros((ROWS, n), bool)
+
+
+def _rows_of(blocks: tuple[Any, ...]) -> tuple[list[Any], ...]:
+    """The rows of each block as a list of views, made at once (cheaper than one view per call)."""
+    return tuple(list(block) for block in blocks)
 
 
 def _machine_code() -> Any:
@@ -548,7 +649,7 @@ def _machine_code() -> Any:
 def _signature() -> tuple[Any, ...]:
     """The argument types of the compiled iteration: the buffers, ``q``, ``p_t``, ``R_t``."""
     v = types.float64[::1]
-    return (_BUFFERS, v, v, types.float64[:, ::1])
+    return (_BUFFERS, v, v, types.float64[:, ::1], types.int64)
 
 
 @step_kernel()
