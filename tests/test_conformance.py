@@ -115,3 +115,14 @@ def test_the_plugin_is_registered_under_its_own_name_and_no_package_source_names
         for path in (ROOT / package).rglob("*.py"):
             text = path.read_text()
             assert "DampedJacobianTranspose" not in text and "my_strategies" not in text, path
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_a_state_with_status_ok_reads_ok(spec):
+    """The compiled-step ABI: a state whose status entry is STEP_OK decodes to "ok" (callers may skip the decoder)."""
+    step = solvers.create(spec).compiled_step()
+    if step is None:
+        pytest.skip(f"{spec} has no compiled step")
+    for n in (4, 6, 8):
+        state = np.zeros(step.kernel.state_entries(n))
+        assert step.kernel.status_text(state) == "ok"

@@ -38,7 +38,9 @@ returns      float          the uniform scale of eq. (12) that was applied (1 if
 positive code for a step that is usable but worth reporting (e.g. a QP
 fallback), and a negative code when the step failed: the loop then ends the trial
 with ``qp_failed`` and applies no update. :attr:`StepKernel.status_text` turns a
-trial's final state into the status text of its record. A stateless step needs
+trial's final state into the status text of its record; a state whose status
+entry is :data:`STEP_OK` reads ``"ok"`` (so a caller may skip the decoder for
+it, as :class:`ckik_qp.Controller` does). A stateless step needs
 no state of its own (``state_size`` 0); the loop always provides the status entry.
 """
 

@@ -56,7 +56,7 @@ from ckik_qp.compiled.jit import HAVE_NUMBA, is_cached, jit, jit_inline
 from ckik_qp.compiled.workspace import workspace
 from ckik_qp.exceptions import InvalidInput, QPError
 from ckik_qp.ik import rules
-from ckik_qp.ik.compiled_step import STATUS, CompiledStep, ok_status, step_at, step_kernel
+from ckik_qp.ik.compiled_step import STATUS, STEP_OK, CompiledStep, ok_status, step_at, step_kernel
 from ckik_qp.ik.engine import _step_arrays, step_limits
 from ckik_qp.ik.registry import default_registry
 from ckik_qp.ik.results import Failure
@@ -326,10 +326,10 @@ def _advance(c: Any, q: FloatArray) -> tuple[int, float, int]:
 
 def _iteration_py(
     c: Any, q: FloatArray, p_t: FloatArray, R_t: FloatArray, k: int
-) -> tuple[int, float, float, float, int]:
+) -> tuple[int, float, float, float, int, float]:
     """One control iteration with the compiled step at ``c.step_c``/``c.step_jit``, outputs in row ``k``.
 
-    Returns ``(code, eps_p, eps_R, scale, reflections)``; on any code but
+    Returns ``(code, eps_p, eps_R, scale, reflections, the step's status code)``; on any code but
     :data:`STEPPED`, ``c.q_next = q``, ``c.qd = 0`` and no variable is held or clipped.
     """
     _use_row(c, k)
@@ -352,7 +352,7 @@ def _iteration_py(
             c.qd[i] = 0.0
             c.held[i] = False
             c.clipped[i] = False
-    return code, e_p, e_r, scale, reflections
+    return code, e_p, e_r, scale, reflections, c.state[STATUS]
 
 
 @jit
@@ -533,9 +533,9 @@ class Controller:
         qd_rows, held_rows, q_next_rows, clipped_rows = self._rows
         call = self._call
         if call is not None:
-            code, e_p, e_r, scale, reflections = call(self._buffers, q, self._p_t, self._R_t, k)
+            code, e_p, e_r, scale, reflections, status_code = call(self._buffers, q, self._p_t, self._R_t, k)
             text = self._status_text
-            status = "ok" if text is None else text(self._state)
+            status = "ok" if text is None or status_code == STEP_OK else text(self._state)  # (the ABI: 0 is "ok")
             held: BoolArray | None = held_rows[k]
         else:
             code, e_p, e_r, scale, reflections, status, held = self._python_step(q, k)
