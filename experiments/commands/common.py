@@ -84,6 +84,17 @@ def settings_overrides(items: list[str]) -> dict[str, Any]:
     return out
 
 
+def add_set_option(parser: Any) -> None:
+    """The repeatable ``--set KEY=VALUE`` option of the commands that run a file (see :func:`settings_overrides`)."""
+    parser.add_argument(
+        "--set",
+        action="append",
+        default=[],
+        metavar="KEY=VALUE",
+        help="override a settings key, e.g. --set theta_boundary=reflect (repeatable)",
+    )
+
+
 def _interrupt(signum: int, frame: FrameType | None) -> None:
     raise KeyboardInterrupt
 

@@ -6,7 +6,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from experiments.commands.common import output_folder, print_json, settings_overrides
+from experiments.commands.common import add_set_option, output_folder, print_json, settings_overrides
 
 COLUMNS = (
     ("path", "path"),
@@ -31,13 +31,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     )
     p.add_argument("file", help="YAML tracking file (schema in docs/tracking.md)")
     p.add_argument("--strategy", action="append", metavar="NAME", help="use this strategy instead (repeatable)")
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a settings key, e.g. --set theta_boundary=reflect (repeatable)",
-    )
+    add_set_option(p)
     p.add_argument("--json", action="store_true", help="print a JSON list of records")
     p.add_argument("--plot", metavar="DIR", help="also write one figure per path into DIR: track-<path>.<fmt>")
     p.add_argument("--format", default="png", help="figure format: png (default), svg or pdf")

@@ -13,6 +13,8 @@ from __future__ import annotations
 import argparse
 import sys
 
+from experiments.commands.common import add_set_option
+
 #: Default and largest ``--frames`` (as :data:`experiments.view.sampling.DEFAULT_FRAMES` and ``MAX_FRAMES``;
 #: repeated here so that ``ckik view --help`` imports neither numpy nor plotly).
 DEFAULT_FRAMES = 200
@@ -42,13 +44,7 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
         metavar="N",
         help=f"at most N animation frames, evenly spaced in time (default {DEFAULT_FRAMES}, 2 to {MAX_FRAMES})",
     )
-    p.add_argument(
-        "--set",
-        action="append",
-        default=[],
-        metavar="KEY=VALUE",
-        help="override a settings key, e.g. --set theta_boundary=reflect (repeatable)",
-    )
+    add_set_option(p)
     p.add_argument("--force", action="store_true", help="overwrite --out if it exists")
     p.set_defaults(handler=run)
 

@@ -369,16 +369,22 @@ def iteration_cdfs(sf: SweepFrame) -> list[IterationCDF]:
     return out
 
 
+def _panels(fig: Container, n: int, rows: int, cols: int) -> list[Axes]:
+    """``n`` panels on a ``rows`` x ``cols`` grid sharing both axes, row by row (the unused ones hidden)."""
+    grid = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
+    flat = [a for row in grid for a in row]
+    for ax in flat[n:]:
+        ax.set_visible(False)
+    return flat
+
+
 def plot_iteration_cdf(sf: SweepFrame, *, figure: Container | None = None) -> CDFPlot:
     """Fraction of trials converged within ``x`` iterations, per strategy (one panel per ``by`` value)."""
     n = len(sf.values)
     cols = min(n, 4)
     rows = -(-n // cols)
     fig = figure if figure is not None else new_figure(max(6.0, 3.4 * cols), 3.2 * rows + 0.6)
-    grid = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
-    flat = [a for row in grid for a in row]
-    for ax in flat[n:]:
-        ax.set_visible(False)
+    flat = _panels(fig, n, rows, cols)
     cdfs = iteration_cdfs(sf)
     for c in cdfs:
         ax = flat[sf.values.index(c.value)]
@@ -467,10 +473,7 @@ def plot_final_errors(sf: SweepFrame, *, figure: Container | None = None) -> Sca
     cols = min(n, 2)
     rows = -(-n // cols)
     fig = figure if figure is not None else new_figure(max(6.4, 4.2 * cols), 4.2 * rows + 1.4)
-    grid = fig.subplots(rows, cols, sharex=True, sharey=True, squeeze=False)
-    flat = [a for row in grid for a in row]
-    for ax in flat[n:]:
-        ax.set_visible(False)
+    flat = _panels(fig, n, rows, cols)
     points = error_points(sf)
     rp = log_range([p.position_error for p in points], sf.position_tolerances or (0.01,))
     rr = log_range([p.orientation_error for p in points], sf.orientation_tolerances or (0.01,))
