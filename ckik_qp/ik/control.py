@@ -57,7 +57,7 @@ from ckik_qp.compiled.workspace import workspace
 from ckik_qp.exceptions import InvalidInput, QPError
 from ckik_qp.ik import rules
 from ckik_qp.ik.compiled_step import STATUS, STEP_OK, CompiledStep, ok_status, step_at, step_kernel
-from ckik_qp.ik.engine import _step_arrays, step_limits
+from ckik_qp.ik.engine import step_arrays, step_limits
 from ckik_qp.ik.registry import default_registry
 from ckik_qp.ik.results import Failure
 from ckik_qp.ik.settings import LoopSettings
@@ -611,7 +611,7 @@ class Controller:
             return STEP_FAILED, 1.0, e.record_status, None
         except (np.linalg.LinAlgError, FloatingPointError) as e:
             return NON_FINITE, 1.0, f"{type(e).__name__}: {e}", None
-        arrays = _step_arrays(result, robot.n)
+        arrays = step_arrays(result, robot.n)
         if isinstance(arrays, str):
             return NON_FINITE, 1.0, arrays, None
         qd, held = arrays

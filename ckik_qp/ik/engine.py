@@ -311,7 +311,7 @@ def compiled_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]
 
 
 # ----------------------------------------------------------------- the Python loop
-def _step_arrays(step: object, n: int) -> tuple[FloatArray, BoolArray] | str:
+def step_arrays(step: object, n: int) -> tuple[FloatArray, BoolArray] | str:
     """``(qd, held)`` of a strategy's step as :func:`~ckik_qp.ik.rules.advance_trial` takes them, or why
     it is malformed. ``held`` is a zero-length array when the step holds nothing; velocities of another
     real dtype are converted to float (exactly; the update would convert them entry by entry)."""
@@ -359,7 +359,7 @@ def _python_trial(robot: Robot, strategy: Strategy, setup: Setup, b: int, model_
         except (np.linalg.LinAlgError, FloatingPointError) as e:
             code, status = rules.NON_FINITE, f"{type(e).__name__}: {e}"
             break
-        arrays = _step_arrays(step, n)
+        arrays = step_arrays(step, n)
         if isinstance(arrays, str):
             code, status = rules.NON_FINITE, arrays
             break
