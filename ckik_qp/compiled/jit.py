@@ -22,6 +22,8 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
         raise ImportError("disabled by CKIK_NO_NUMBA")
     import numba
 
+    from ckik_qp.compiled.callee import compile_for_callers, typing_a_caller
+
     _numba_config: Any = numba.config
 
     def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
@@ -57,10 +59,11 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
 
         def get_call_template(args: Any, kws: Any) -> Any:
             unliteral = numba.core.types.unliteral
-            return resolve(tuple(unliteral(a) for a in args), {k: unliteral(v) for k, v in kws.items()})
+            with typing_a_caller():
+                return resolve(tuple(unliteral(a) for a in args), {k: unliteral(v) for k, v in kws.items()})
 
         dispatcher.get_call_template = get_call_template
-        return dispatcher
+        return compile_for_callers(dispatcher)
 
     def is_cached(fn: Callable[..., Any], signature: Any) -> bool:
         """Whether the cache holds machine code of ``fn`` for ``signature`` that this process can load.

@@ -160,7 +160,11 @@ def _gradient(
         g[i] = s + rho * w[i] * x[i]
 
 
-@jit_inline
+# The factorisations below are called, not inlined at numba's IR level: inlining
+# them made bls_solve take 9.1 s to compile instead of 3.8 s, for no measurable
+# gain in run time (``ckik bench --section control``, HQP loop 7.9-8.4 against
+# 8.1-9.0 us/iter with them inlined).
+@jit
 def _pivoted_householder_qr(
     X: FloatArray,
     rows: int,
@@ -367,7 +371,7 @@ def _free_set(state: FloatArray, n: int, fidx: FloatArray) -> int:
     return nf
 
 
-@jit_inline
+@jit
 def _null_space_of_equalities(
     A: FloatArray,
     fidx: FloatArray,
@@ -427,7 +431,7 @@ def _null_space_of_equalities(
     return p
 
 
-@jit_inline
+@jit
 def _least_squares_system(
     M: FloatArray,
     res: FloatArray,
@@ -487,7 +491,7 @@ def _least_squares_system(
     return rows
 
 
-@jit_inline
+@jit
 def _least_squares_solve(
     C: FloatArray,
     t: FloatArray,
@@ -653,7 +657,7 @@ def _add_bound(i: int, side: float, x: FloatArray, state: FloatArray, lb: FloatA
     state[i] = side
 
 
-@jit_inline
+@jit
 def _equality_multipliers(
     Q: FloatArray,
     AT: FloatArray,

@@ -1,0 +1,180 @@
+"""Helpers compiled for their compiled callers only: no machine code of their own until Python asks.
+
+numba compiles every ``@jit`` function it meets in a kernel as a complete
+function of its own: it optimises the helper's LLVM module and generates its
+machine code, then links the helper's IR into the caller, optimises the caller's
+module (with the helper inside) and generates machine code again. A kernel five
+helper layers deep therefore optimises and generates its leaves five times, and
+most of those copies are never run: only the kernel is called from Python. For
+the SNS step this was 7 of its 15 s of compilation.
+
+:func:`compile_for_callers` is the hook the :mod:`ckik_qp.compiled.jit`
+decorators give a dispatcher. While a compiled caller is being typed
+(:func:`typing_a_caller`), the helper it calls is compiled with numba's
+``no_compile`` flag: typed and lowered to LLVM IR, which the caller links and
+optimises once, but with no module optimisation and no machine code of its own
+(:class:`CalleeLibrary`). Its entry point is a :class:`CalleeEntry`: when Python
+calls the helper itself, or asks for its address, the helper is finished then
+(optimised and compiled), exactly as numba would have done up front. A helper
+compiled this way is not written to the cache on its own; its code is in the
+cache entry of every kernel that calls it.
+
+The floating-point results do not change: without fast-math flags LLVM's
+optimisations keep IEEE semantics, so when a helper's module is optimised (once
+in the caller, or twice) decides speed, never the bits. ``tests/test_compiled.py``
+checks both.
+"""
+
+from __future__ import annotations
+
+import contextlib
+from collections.abc import Iterator
+from typing import Any
+
+from numba.core import codegen, sigutils
+from numba.core.compiler_lock import global_compiler_lock
+
+_callers_being_typed = 0
+
+
+@contextlib.contextmanager
+def typing_a_caller() -> Iterator[None]:
+    """Mark the dispatchers compiled inside as callees of a compiled caller."""
+    global _callers_being_typed
+    _callers_being_typed += 1
+    try:
+        yield
+    finally:
+        _callers_being_typed -= 1
+
+
+class CalleeLibrary(codegen.JITCodeLibrary):
+    """A numba code library that links its dependencies but makes machine code only on demand.
+
+    :meth:`finalize` (what linking it into a caller requires) only links the
+    libraries it depends on, so that its module holds everything a caller needs;
+    :meth:`materialize` does the rest of numba's finalisation (module
+    optimisation and machine code), the first time anything asks for an address
+    or for the object code.
+    """
+
+    _materialized = False
+
+    def finalize(self) -> None:
+        """Link the dependencies into this library's module; no optimisation, no machine code."""
+        self._raise_if_finalized()
+        seen: set[Any] = set()
+        for library in self._linking_libraries:
+            if library not in seen:
+                seen.add(library)
+                self._reload_init.update(library._reload_init)
+                self._final_module.link_in(library._get_module_for_linking(), preserve=True)
+        self._finalized = True
+
+    def materialize(self) -> None:
+        """Optimise the module and generate its machine code, as numba's own finalisation does."""
+        with global_compiler_lock:
+            if self._materialized:
+                return
+            if not self._finalized:
+                self.finalize()
+            self._materialized = True
+            self._optimize_final_module()
+            self._final_module.verify()
+            self._finalize_final_module()
+
+    def get_pointer_to_function(self, name: str) -> int:
+        """The address of ``name``, after :meth:`materialize`."""
+        self.materialize()
+        return int(super().get_pointer_to_function(name))
+
+    def _get_compiled_object(self) -> bytes:
+        self.materialize()
+        return bytes(super()._get_compiled_object())
+
+
+class CalleeEntry:
+    """The entry point of a helper compiled for its callers: finishes it when Python calls it.
+
+    It stands in numba's overload table where a compiled function would be, and
+    is the key under which callers find the helper's code. The first call (from
+    Python) materialises the library, makes numba's compiled wrapper, puts it in
+    the dispatcher's table (so later calls go straight to machine code) and calls
+    it.
+    """
+
+    def __init__(self, dispatcher: Any, args: tuple[Any, ...]) -> None:
+        self._dispatcher = dispatcher
+        self._args = args
+
+    def __call__(self, *args: Any, **kwargs: Any) -> Any:
+        return self.compiled()(*args, **kwargs)
+
+    def compiled(self) -> Any:
+        """numba's compiled function of the helper (made on the first request)."""
+        with global_compiler_lock:
+            cres = self._dispatcher.overloads[self._args]
+            if cres.entry_point is not self:
+                return cres.entry_point
+            library = cres.library
+            library.materialize()
+            cfunc = cres.target_context.get_executable(library, cres.fndesc, cres.environment)
+            cres.target_context.insert_user_function(cfunc, cres.fndesc, [library])
+            _add_overload(self._dispatcher, cres._replace(entry_point=cfunc))
+            return cfunc
+
+
+def _add_overload(dispatcher: Any, cres: Any) -> None:
+    """numba's ``Dispatcher.add_overload``, reached past this module's override."""
+    type(dispatcher).add_overload(dispatcher, cres)
+
+
+def compile_for_callers(dispatcher: Any) -> Any:
+    """Give ``dispatcher`` the callee compilation described in the module docstring; returns it.
+
+    Three instance-level hooks, each a no-op outside :func:`typing_a_caller`:
+
+    * its compiler's flags get ``no_compile`` (numba then lowers the function but
+      makes no executable of it);
+    * ``add_overload`` registers such a result under a :class:`CalleeEntry`,
+      with a :class:`CalleeLibrary`, and not in the table Python calls use;
+    * the cache does not save it (it has no object code of its own).
+    """
+    compiler = dispatcher._compiler
+    customize = compiler._customize_flags
+
+    def customize_flags(flags: Any) -> Any:
+        flags = customize(flags)
+        if _callers_being_typed:
+            flags.no_compile = True
+        return flags
+
+    def add_overload(cres: Any) -> None:
+        if cres.entry_point is not None or cres.objectmode:
+            _add_overload(dispatcher, cres)
+            return
+        args = tuple(cres.signature.args)
+        cres.library.__class__ = CalleeLibrary
+        entry = CalleeEntry(dispatcher, args)
+        cres = cres._replace(entry_point=entry)
+        cres.target_context.insert_user_function(entry, cres.fndesc, [cres.library])
+        dispatcher.overloads[args] = cres
+
+    cache = dispatcher._cache
+    save = cache.save_overload
+
+    def save_overload(sig: Any, cres: Any) -> None:
+        if cres.entry_point is not None and not isinstance(cres.entry_point, CalleeEntry):
+            save(sig, cres)
+
+    compiler._customize_flags = customize_flags
+    dispatcher.add_overload = add_overload
+    cache.save_overload = save_overload
+    return dispatcher
+
+
+def entry_of(dispatcher: Any, signature: Any) -> Any:
+    """numba's compiled function of ``dispatcher`` for ``signature``, finishing a callee-only one."""
+    args, _ = sigutils.normalize_signature(signature)
+    entry = dispatcher.overloads[tuple(args)].entry_point
+    return entry.compiled() if isinstance(entry, CalleeEntry) else entry
