@@ -42,10 +42,15 @@ selects, as ``lambda -> 0``, the minimum-norm solution among the level-2 optima.
 Level 2 is feasible in exact arithmetic, but a backend may still fail on it
 (e.g. the feasible set is the single point ``qbar_1``, or ``J_v`` is rank
 deficient). **Fallback:** when level 2 is reported infeasible, hits an
-iteration limit, or fails the tolerance check, the step is ``qbar_1`` (the
-position task as level 1 achieved it, orientation not pursued for this step);
-``Step.status`` is ``"level2_fallback"`` and ``Step.info["fallback"]`` holds the
-backend status. A hard backend error (exception, non-convexity) at either
+iteration limit, or fails the tolerance check, it is solved again by the
+project's active-set solver from ``qbar_1``, which is exactly feasible
+(:func:`level2_from_feasible_start`): the step is the level-2 optimum.
+``Step.status`` is ``"level2_fallback"``, ``Step.info["fallback"]`` holds the
+backend status and ``Step.info["level2_rescue"]`` the active-set solver's; only
+if that fails too is the step ``qbar_1`` (the position task alone,
+``level2_rescue`` ``None``). ``regularization = 0`` gives exact priority (the
+position level is the position-only bounded least-squares optimum; level 2
+chooses among all its minimisers). A hard backend error (exception, non-convexity) at either
 level, and any failure at level 1 (a strictly convex QP over a non-empty box),
 raises :class:`~ckik_qp.exceptions.QPError`; the loop ends the run with
 ``qp_failed``.
@@ -64,7 +69,8 @@ applies the uniform scaling of eq. (12), as DRM does, for comparison.
 ``Step.held`` marks the variables whose *position* bound is active (the bound
 is the position one and the solution is on it); ``Step.info`` has the level
 statuses (``level1``, ``level2``), ``fallback`` (``None`` or the level-2
-status), backend solve times in s (``level1_time_s``, ``level2_time_s``),
+status), ``level2_rescue`` (``None`` or the active-set re-solve's status),
+backend solve times in s (``level1_time_s``, ``level2_time_s``),
 backend iterations, ``velocity_active`` (mask of active velocity bounds) and
 ``nudged`` (components moved inward for rounding).
 
@@ -75,7 +81,7 @@ objects handed to the generic layer (:meth:`HQP.compute_generic`, which the othe
 backends use and which gives the same step to rounding). The loop runs it as the
 strategy's compiled step (:func:`hqp_abi_step`); :meth:`HQP.compute` runs it too.
 Its ``Step.info`` is smaller: ``level1``, ``level2`` (solver status texts, e.g.
-``"optimal"``), ``fallback``, ``level1_iterations``, ``level2_iterations``,
+``"optimal"``), ``fallback``, ``level2_rescue`` (``None``), ``level1_iterations``, ``level2_iterations``,
 ``velocity_active``, ``nudged`` and ``fused = True``; there are no per-level
 solve times (both levels are one call). The working sets of both levels are kept
 between iterations as warm starts: in each trial's ABI state (zero at its start)
@@ -106,10 +112,20 @@ from ckik_qp.qp.activeset import (
     bls_solve,
     default_max_iterations,
     equality_residual,
+    solve_bls,
     workspace_size,
 )
 from ckik_qp.qp.backends.activeset import qp_status
-from ckik_qp.qp.problem import DEFAULT_BACKEND, QPBackend, QPProblem, QPStatus, check_backend, create_backend
+from ckik_qp.qp.problem import (
+    DEFAULT_BACKEND,
+    QPBackend,
+    QPProblem,
+    QPStatus,
+    backend_class,
+    check_backend,
+    create_backend,
+    semidefinite_backends,
+)
 from ckik_qp.validation import BoolArray, FloatArray
 
 VELOCITY_MODES = ("hard", "scaled")
@@ -163,6 +179,30 @@ def keep_inside(
         factor *= 2.0
     qd[over | under] = 0.0
     return qd, count + int((over | under).sum())
+
+
+def level2_from_feasible_start(qp2: QPProblem, y1: FloatArray) -> tuple[FloatArray, str | None]:
+    """Level 2 solved by the project's active-set solver from ``y1``, for a backend that did not solve it.
+
+    ``y1`` (the clipped level-1 solution) satisfies level 2's equality exactly and
+    lies in its box, so the primal active-set method (:func:`ckik_qp.qp.activeset.solve_bls`
+    with ``feasible_start``) starts feasible and cannot report the problem
+    infeasible; where a backend gives up on a feasible set that is (about) a single
+    point, or stops short of its tolerances, this returns the level-2 optimum.
+
+    Returns:
+        The solution clipped into the box and ``"activeset: optimal"``, or, if the
+        active-set solver fails too (or misses the tolerance of :data:`TOLERANCE`),
+        ``y1`` itself and ``None`` (the position task alone, as before).
+    """
+    res = solve_bls(qp2.M, qp2.r, qp2.rho, qp2.lb, qp2.ub, qp2.A, qp2.b, qp2.w, x0=y1, feasible_start=True)
+    if not res.solved:
+        return y1, None
+    if qp2.bound_violation(res.x) > TOLERANCE * qp2.scale:
+        return y1, None
+    if qp2.equality_residual(res.x) > TOLERANCE * qp2.equality_scale(res.x):
+        return y1, None
+    return np.clip(res.x, qp2.lb, qp2.ub), f"activeset: {res.text}"
 
 
 # --------------------------------------------------------------------------- the fused, compiled step
@@ -573,7 +613,11 @@ class HQP(Strategy):
         damping: ``lambda >= 0``, level-2 weight on ``||qd||^2`` (the analogue of eq. 11's damping).
         backend: QP backend name (:func:`ckik_qp.qp.installed_backends`; ``"cvxpy"`` is the reference;
             the default ``"activeset"`` runs the fused compiled step).
-        regularization: ``rho > 0``, level-1 weight on ``||qd / qd_max||^2``, (mm/s)^2.
+        regularization: ``rho >= 0``, level-1 weight on ``||qd / qd_max||^2``, (mm/s)^2. ``0`` gives
+            exact priority: the position level is then the position-only bounded least-squares
+            optimum, and level 2 chooses among all its minimisers (backends that need a definite
+            Hessian, :attr:`~ckik_qp.qp.QPBackend.needs_definite_hessian`, refuse it). The
+            default ``1e-2`` trades up to about 1e-5 |v| of position for conditioning.
         velocity_limits: ``"hard"`` (default): velocity limits are bounds of both QPs;
             ``"scaled"``: only position bounds in the QPs, then eq. (12).
     """
@@ -591,12 +635,17 @@ class HQP(Strategy):
     ) -> None:
         super().__init__(damping=damping)
         self.backend = check_backend(backend, "backend")
-        self.regularization = val.real("regularization", regularization, minimum=0.0, strict=True)
+        self.regularization = val.real("regularization", regularization, minimum=0.0)
         self.velocity_limits = val.choice("velocity_limits", velocity_limits, VELOCITY_MODES)
-        if self.backend == "quadprog" and self.damping == 0.0:
-            raise InvalidInput(
-                "damping", damping, "a damping > 0 with backend 'quadprog' (it needs a definite Hessian)"
-            )
+        if backend_class(self.backend).needs_definite_hessian:
+            for field, value in (("damping", damping), ("regularization", regularization)):
+                if value == 0:
+                    raise InvalidInput(
+                        field,
+                        value,
+                        f"a {field} > 0 with backend {self.backend!r} (it needs a definite Hessian; "
+                        f"0 works with: {', '.join(semidefinite_backends())})",
+                    )
         self._levels: tuple[QPBackend, QPBackend] | None = None
         self._state: FloatArray | None = None  # warm start of the fused step (backend "activeset")
 
@@ -694,6 +743,7 @@ class HQP(Strategy):
             "level1": STATUS_TEXT[s1],
             "level2": STATUS_TEXT[s2],
             "fallback": STATUS_TEXT[s2] if code == STEP_FALLBACK else None,
+            "level2_rescue": None,  # the fused step is the active-set solver already
             "level1_iterations": it1,
             "level2_iterations": it2,
             "velocity_active": vel,
@@ -715,13 +765,15 @@ class HQP(Strategy):
         qp2 = self.build_level2(problem, qp1, y1)
         s2 = level2.solve(qp2)
         fallback: str | None = None
+        rescue: str | None = None
         status = "ok"
         if s2.found:
             y = np.clip(s2.x, qp1.lb, qp1.ub)
         elif s2.kind is QPStatus.ERROR:
             raise QPError(s2.backend, f"level 2: {s2.status}", qp2, detail=s2.kind.value)
         else:
-            y, fallback, status = y1, s2.status, "level2_fallback"
+            fallback, status = s2.status, "level2_fallback"
+            y, rescue = level2_from_feasible_start(qp2, y1)
         held, velocity_active = self._active(problem, qp1, y, level1.tolerance)
         qd = np.clip(y * d, lo, hi)
         scale = 1.0
@@ -733,6 +785,7 @@ class HQP(Strategy):
             "level1": s1.status,
             "level2": s2.status,
             "fallback": fallback,
+            "level2_rescue": rescue,
             "level1_time_s": s1.solve_time_s,
             "level2_time_s": s2.solve_time_s,
             "level1_iterations": s1.iterations,

@@ -193,6 +193,40 @@ def test_infeasible_by_rounding_and_really_infeasible():
     assert res.status == aset.INFEASIBLE
 
 
+def _rows_of_very_different_norms(rng: np.random.Generator, near_vertex: bool):
+    """Two equalities of norms 787 and 8.6e-5 (those of issue 14's case) with a feasible point in the box."""
+    n = 6
+    A = rng.standard_normal((2, n))
+    A[0] *= 787.0 / np.linalg.norm(A[0])
+    A[1] *= 8.6e-5 / np.linalg.norm(A[1])
+    if near_vertex:
+        x_feasible = np.sign(rng.standard_normal(n)) * rng.uniform(0.95, 1.0, n)
+    else:
+        x_feasible = rng.uniform(-1.0, 1.0, n)
+    M, r = rng.standard_normal((3, n)), 10.0 * rng.standard_normal(3)
+    return M, r, -np.ones(n), np.ones(n), A, A @ x_feasible, x_feasible
+
+
+@pytest.mark.parametrize("near_vertex", [False, True])
+def test_phase1_judges_each_equality_on_its_own_scale(near_vertex):
+    """On the plain ||A x - b||^2 phase 1 stopped short of the small row: 51 of 2000 starts reported infeasible."""
+    rng = np.random.default_rng(14)
+    for _ in range(40):
+        M, r, lb, ub, A, b, x_feasible = _rows_of_very_different_norms(rng, near_vertex)
+        reference = aset.solve_bls(M, r, 1e-6, lb, ub, A, b, x0=x_feasible, feasible_start=True)
+        assert reference.solved
+        for _ in range(10):
+            res = aset.solve_bls(M, r, 1e-6, lb, ub, A, b, x0=rng.uniform(-3.0, 3.0, 6))
+            assert res.solved, res.text
+            assert np.all(np.abs(A @ res.x - b) <= 1e-9 * np.linalg.norm(A, axis=1))
+            assert 0.5 * np.sum((M @ res.x - r) ** 2) <= 0.5 * np.sum((M @ reference.x - r) ** 2) + 1e-8
+    # The small row alone pushed 1e-6 (in distance) beyond the box: still infeasible.
+    M, r, lb, ub, A, b, _ = _rows_of_very_different_norms(rng, True)
+    far = np.sign(A[1]) * 1.0
+    b = np.array([A[0] @ np.zeros(6), A[1] @ far + 1e-6 * np.linalg.norm(A[1])])
+    assert aset.solve_bls(M, r, 1e-6, lb, ub, A, b).status == aset.INFEASIBLE
+
+
 def test_warm_start_gives_the_cold_solution():
     rng = np.random.default_rng(7)
     M, r, rho, lb, ub, A, b, w = _random_problem(rng, 2)
@@ -289,7 +323,8 @@ def test_fused_step_info_reset_and_compiled_step():
     h = HQP(backend="activeset")
     step = h.compute(PROBLEMS["one_bound"])
     assert set(step.info) == {
-        "level1", "level2", "fallback", "level1_iterations", "level2_iterations", "velocity_active", "nudged", "fused",
+        "level1", "level2", "fallback", "level2_rescue", "level1_iterations", "level2_iterations", "velocity_active",
+        "nudged", "fused",
     }  # fmt: skip
     assert step.info["level2"] == "optimal" and np.flatnonzero(step.held).tolist() == [2]
     assert h._state is not None and h._state[hqp_state_size(6) - 6 :].any()  # level-2 working set kept

@@ -741,8 +741,8 @@ _ARGS: list[tuple[str, Argv, str]] = [
     ),
     (
         "bench-regularization",
-        lambda f: ["bench", "--regularization", "0"],
-        r"--regularization: got 0\.0, expected a real number > 0",
+        lambda f: ["bench", "--regularization", "-1"],
+        r"--regularization: got -1\.0, expected a real number >= 0",
     ),
     ("bench-strategy", lambda f: ["bench", "--strategy", "x"], r"--strategy: got 'x', expected one of"),
     ("track-set-syntax", lambda f: ["track", f.track, "--set", "dt"], r"--set: got 'dt', expected KEY=VALUE"),

@@ -30,11 +30,14 @@ import sys
 
 import numpy as np
 import pytest
+from scipy.optimize import lsq_linear
 
 import solvers
+import solvers.hqp as hqp_module
 from ckik_qp import Failure, InvalidInput, LoopSettings, paper, solve
 from ckik_qp.ik.strategy import integrate
 from ckik_qp.qp import QPBackend, QPStatus, RawResult
+from ckik_qp.qp import activeset as aset
 from ckik_qp.qp import problem as qpmod
 from ckik_qp.qp.backends.daqp import DAQPBackend
 from ckik_qp.qp.backends.osqp import OSQPBackend
@@ -42,7 +45,7 @@ from experiments.bench.qp import QPBenchRow, bench_hqp
 from experiments.cli import main
 from solvers.hqp import HQP, keep_inside
 
-from .problems import ROBOTS, TABLE3, limit_problem, qp_problems, random_configurations, target_of
+from .problems import ROBOTS, TABLE3, limit_problem, qp_problems, random_configurations, step_problem, target_of
 
 BACKENDS = qpmod.installed_backends()
 REFERENCE = "cvxpy"
@@ -88,8 +91,8 @@ def test_registered_with_validated_parameters():
     }
     with pytest.raises(InvalidInput, match=r"strategy\.backend: got 'gurobi', expected one of 'daqp', .*'cvxpy'"):
         solvers.create({"name": "hqp", "backend": "gurobi"})
-    with pytest.raises(InvalidInput, match=r"strategy\.regularization: got 0, expected a real number > 0"):
-        solvers.create({"name": "hqp", "regularization": 0})
+    with pytest.raises(InvalidInput, match=r"strategy\.regularization: got -1, expected a real number >= 0"):
+        solvers.create({"name": "hqp", "regularization": -1})
     with pytest.raises(InvalidInput, match=r"strategy\.velocity_limits: got 'soft', expected one of 'hard', 'scaled'"):
         solvers.create({"name": "hqp", "velocity_limits": "soft"})
     with pytest.raises(InvalidInput, match=r"strategy\.damping: got -1, expected a real number >= 0"):
@@ -404,11 +407,28 @@ def _register(monkeypatch, cls: type[QPBackend]) -> None:
     monkeypatch.setitem(qpmod.BACKENDS, cls.name, qpmod.BackendInfo(cls.name, lambda: cls, (), "", "test double"))
 
 
-def test_level2_failure_falls_back_to_the_clipped_level1_solution(monkeypatch):
+def test_a_level2_the_backend_gives_up_on_is_solved_from_the_feasible_level1_point(monkeypatch):
+    """The backend's failure is reported, and the step is still the level-2 optimum (issue 14)."""
     _register(monkeypatch, _FailingLevel2)
+    for p in PROBLEMS.values():
+        step = hqp("daqp-failing").compute(p)
+        assert step.status == "level2_fallback" and step.info["fallback"] == "forced infeasible"
+        assert step.info["level2_rescue"] == "activeset: optimal"
+        reference = hqp(qpmod.DEFAULT_BACKEND).compute(p)  # the fused step: both levels solved
+        for rows, task in ((slice(0, 3), p.v), (slice(3, 6), p.w)):
+            got, best = (np.linalg.norm(p.jacobian[rows] @ x - task) for x in (step.qd, reference.qd))
+            assert got <= best + 1e-9 * max(np.linalg.norm(task), 1.0), (rows, got, best)
+
+
+def test_when_the_rescue_fails_too_the_step_is_the_clipped_level1_solution(monkeypatch):
+    _register(monkeypatch, _FailingLevel2)
+    z = np.zeros(6)
+    failed = aset.BLSResult(z, aset.MAX_ITERATIONS, "iteration limit", 1, z, np.zeros(3), z)
+    monkeypatch.setattr(hqp_module, "solve_bls", lambda *a, **k: failed)
     p = PROBLEMS["one_bound"]
     step = hqp("daqp-failing").compute(p)
     assert step.status == "level2_fallback" and step.info["fallback"] == "forced infeasible"
+    assert step.info["level2_rescue"] is None
     h = hqp("daqp")
     lo, hi = h.bounds(p)
     qp1 = h.build_level1(p, lo, hi)
@@ -551,3 +571,83 @@ def test_bench_returns_typed_rows_and_prints_them(capsys):
     assert "| backend | case |" in capsys.readouterr().out
     assert main(["bench", "--backend", "nope"]) == 2
     assert "--backend: got 'nope'" in capsys.readouterr().err
+
+
+# ----------------------------------------------------------------------------- exact priority (issue 14)
+#: Largest position gap to the bounded least-squares optimum, relative to |v|, with rho = 0 (docs/hqp.md):
+#: the active-set solver and cvxpy's reference solve meet 1e-9; the others stop at their tolerances.
+EXACT_PRIORITY_GAP = {"activeset": 1e-12, "cvxpy": 1e-9, "daqp": 2e-7, "proxqp": 2e-7, "osqp": 2e-7, "clarabel": 2e-7}
+
+
+def test_every_semidefinite_backend_has_an_exactness_bound():
+    assert set(qpmod.semidefinite_backends()) <= set(EXACT_PRIORITY_GAP)
+
+
+def _exactness_problems(count: int = 40):
+    """Step problems on the paper robot at random configurations, some with straight segments, full-speed twists."""
+    robot = ROBOTS["paper"]
+    rng = np.random.default_rng(1414)
+    qs = random_configurations(robot, count, seed=1415)
+    qs[: count // 3, 2] = 0.0
+    qs[count // 3 : count // 2, 4] = 0.0
+    problems = []
+    for q in qs:
+        v, w = rng.normal(size=3), rng.normal(size=3)
+        problems.append(step_problem(robot, q, 100.0 * v / np.linalg.norm(v), 1.5 * w / np.linalg.norm(w)))
+    return robot, problems
+
+
+def _position_gap(h: HQP, p) -> float:
+    """``(|J_v qd - v| - min_box |J_v qd - v|) / |v|``, the optimum from scipy's BVLS on the box of level 1."""
+    d = p.qd_max
+    lo, hi = h.bounds(p)
+    best = lsq_linear(p.Jv * d, p.v, bounds=(lo / d, hi / d), method="bvls", tol=1e-14).x
+    optimum = np.linalg.norm(p.Jv @ (best * d) - p.v)
+    return float((np.linalg.norm(p.Jv @ h.compute(p).qd - p.v) - optimum) / np.linalg.norm(p.v))
+
+
+@pytest.mark.parametrize("backend", qpmod.semidefinite_backends())
+def test_regularization_zero_gives_the_position_only_optimum(backend):
+    """With rho = 0 the position level is the bounded least-squares optimum, to the backend's tolerance."""
+    robot, problems = _exactness_problems()
+    h = hqp(backend, regularization=0.0)
+    h.reset(robot)
+    gaps = np.array([_position_gap(h, p) for p in problems])
+    assert gaps.max() <= EXACT_PRIORITY_GAP[backend], (backend, gaps.max())
+
+
+def test_the_default_regularization_trades_position_for_conditioning():
+    """The regularised form is only approximately strict: the gap the exact form removes is real."""
+    robot, problems = _exactness_problems()
+    h = hqp(qpmod.DEFAULT_BACKEND)
+    h.reset(robot)
+    gaps = np.array([_position_gap(h, p) for p in problems])
+    assert (gaps > 1e-9).sum() >= 5 and gaps.max() < 1e-3
+
+
+@pytest.mark.parametrize("backend", qpmod.installed_backends())
+def test_no_backend_loses_orientation_on_a_level2_it_cannot_solve(backend):
+    """Fallback steps are the level-2 optimum: orientation as good as the fused active-set step's."""
+    robot, problems = _exactness_problems()
+    exact = not qpmod.backend_class(backend).needs_definite_hessian
+    params = {"regularization": 0.0} if exact else {}  # the same level 1 for both
+    h, fused = hqp(backend, **params), hqp(qpmod.DEFAULT_BACKEND, **params)
+    h.reset(robot)
+    fused.reset(robot)
+    for p in problems:
+        step, best = h.compute(p), fused.compute(p)
+        worse = np.linalg.norm(p.Jw @ step.qd - p.w) - np.linalg.norm(p.Jw @ best.qd - p.w)
+        assert worse <= 1e-6, (backend, worse, step.info)
+        if step.status == "level2_fallback":
+            assert step.info["level2_rescue"] == "activeset: optimal"
+
+
+def test_quadprog_refuses_exact_priority_and_names_the_backends_that_accept_it():
+    if "quadprog" not in qpmod.installed_backends():
+        pytest.skip("quadprog is not installed (extra 'backends')")
+    with pytest.raises(
+        InvalidInput,
+        match=r"regularization: got 0\.0, expected a regularization > 0 with backend "
+        r"'quadprog' \(it needs a definite Hessian; 0 works with: .*activeset",
+    ):
+        HQP(backend="quadprog", regularization=0.0)

@@ -445,9 +445,15 @@ BAD_PYTHON: list[tuple[str, Thunk, str]] = [
     ),
     ("hqp-backend-type", lambda: solvers.HQP(backend=5), r"^backend: got 5, expected one of 'daqp'"),
     (
-        "hqp-regularization-zero",
-        lambda: solvers.HQP(regularization=0),
-        r"^regularization: got 0, expected a real number > 0$",
+        "hqp-regularization-negative",
+        lambda: solvers.HQP(regularization=-1e-3),
+        r"^regularization: got -0\.001, expected a real number >= 0$",
+    ),
+    (
+        "hqp-quadprog-exact-priority",
+        lambda: solvers.HQP(backend="quadprog", regularization=0),
+        r"^regularization: got 0, expected a regularization > 0 with backend 'quadprog' \(it needs a definite "
+        r"Hessian; 0 works with: .*'?activeset",
     ),
     (
         "hqp-velocity-mode",

@@ -18,6 +18,7 @@ from ckik_qp.qp.problem import (
     check_backend,
     create_backend,
     installed_backends,
+    semidefinite_backends,
     supported_backends,
 )
 
@@ -34,5 +35,6 @@ __all__ = [
     "check_backend",
     "create_backend",
     "installed_backends",
+    "semidefinite_backends",
     "supported_backends",
 ]

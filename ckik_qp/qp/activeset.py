@@ -78,10 +78,11 @@ is feasible once clipped, and the warm working set is applied by moving those
 variables onto their bounds. With ``m > 0`` the equality must already hold
 (to rounding); warm working-set entries are kept only where ``x`` is exactly on
 that bound. :func:`bls_solve_any_start` first finds a feasible point (phase 1:
-:math:`\\min \\tfrac12 \\|A x - b\\|^2` over the box by the same method, ``rho = 0``;
-N&W Sec. 16.5, "Initial working set") and reports :data:`INFEASIBLE` if its
-residual exceeds :data:`FEASIBILITY_RCOND` times
-:math:`\\max(1, |b|_\\infty, \\max_i \\sum_j |A_{ij} x_j|)`.
+the sum of squared distances to the equalities' hyperplanes,
+:math:`\\sum_a ((A_a x - b_a) / \\|A_a\\|_2)^2`, minimised over the box by the same
+method, ``rho = 0``; N&W Sec. 16.5, "Initial working set") and reports
+:data:`INFEASIBLE` if a distance exceeds :data:`FEASIBILITY_RCOND` times
+:math:`\\max(1, \\|x\\|_\\infty)`.
 
 Everything here is allocation-free: the kernels carve their scratch out of a
 float workspace of :func:`workspace_size` (or :func:`any_start_workspace_size`)
@@ -120,7 +121,8 @@ QR_RCOND = 64.0 * 2.220446049250313e-16
 RELEASE_RCOND = 1e-13
 #: Step components below this times the largest one are rounding noise and do not block in the ratio test.
 STEP_RCOND = 1e-12
-#: Phase 1 accepts a point whose equality residual is at most this times the equality scale.
+#: Phase 1 accepts a point whose distance to each equality's hyperplane, ``|A_a x - b_a| / |A_a|_2``, is at
+#: most this times ``max(1, |x|_inf)``: each row is judged on its own scale, not on the largest row's.
 FEASIBILITY_RCOND = 1e-10
 
 
@@ -139,7 +141,7 @@ def workspace_size(n: int, m: int, k: int) -> int:
 @jit
 def any_start_workspace_size(n: int, m: int, k: int) -> int:
     """Float workspace entries :func:`bls_solve_any_start` needs."""
-    return max(workspace_size(n, m, k), workspace_size(n, 0, m)) + 2 * n
+    return max(workspace_size(n, m, k), workspace_size(n, 0, m) + m * n + m) + 2 * n
 
 
 @jit
@@ -938,6 +940,51 @@ def equality_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> tuple[floa
 
 
 @jit
+def _row_norm(A: FloatArray, a: int) -> float:
+    """``|A_a|_2``, the Euclidean norm of row ``a``."""
+    s = 0.0
+    for j in range(A.shape[1]):
+        s += A[a, j] * A[a, j]
+    return math.sqrt(s)
+
+
+@jit
+def _equilibrate(A: FloatArray, b: FloatArray, As: FloatArray, bs: FloatArray) -> None:
+    """``As_a = A_a / 2^e_a``, ``bs_a = b_a / 2^e_a`` with ``2^e_a`` the power of two of ``|A_a|_2``.
+
+    Dividing by a power of two is exact, so every row keeps its bits and only its
+    magnitude changes: the rows of ``As`` have norms in ``[1/2, 1)`` (a zero row is copied).
+    """
+    m, n = A.shape
+    for a in range(m):
+        norm = _row_norm(A, a)
+        d = math.ldexp(1.0, math.frexp(norm)[1]) if norm > 0.0 else 1.0
+        for j in range(n):
+            As[a, j] = A[a, j] / d
+        bs[a] = b[a] / d
+
+
+@jit
+def _rows_feasible(A: FloatArray, b: FloatArray, x: FloatArray) -> bool:
+    """Whether ``x`` is within :data:`FEASIBILITY_RCOND` ``max(1, |x|_inf)`` of every hyperplane ``A_a x = b_a``.
+
+    The distance to row ``a``'s hyperplane is ``|A_a x - b_a| / |A_a|_2``; a zero row needs ``b_a = 0``.
+    """
+    m, n = A.shape
+    xscale = 1.0
+    for j in range(n):
+        xscale = max(xscale, abs(x[j]))
+    for a in range(m):
+        s = -b[a]
+        for j in range(n):
+            s += A[a, j] * x[j]
+        norm = _row_norm(A, a)
+        if not abs(s) <= FEASIBILITY_RCOND * xscale * (norm if norm > 0.0 else 1.0):
+            return False
+    return True
+
+
+@jit
 def _phase1(
     A: FloatArray,
     b: FloatArray,
@@ -951,16 +998,23 @@ def _phase1(
 ) -> tuple[int, int]:
     """Phase 1 of :func:`bls_solve_any_start`: a point of the box on :math:`A x = b`, if there is one.
 
-    :func:`bls_solve` on
+    :func:`bls_solve` on the row-equilibrated problem
 
     .. math::
 
-        \\min_x \\tfrac12 \\|A x - b\\|^2 \\quad \\text{s.t.} \\quad l \\le x \\le u
+        \\min_x \\tfrac12 \\sum_a \\Big(\\frac{A_a x - b_a}{2^{e_a}}\\Big)^2
+        \\quad \\text{s.t.} \\quad l \\le x \\le u, \\qquad
+        2^{e_a - 1} \\le \\|A_a\\|_2 < 2^{e_a}
 
-    (``M = A``, ``r = b``, :math:`\\rho = 0`, ``w = 1``, no equalities, a cold
-    working set) from the clipped ``x``; the point is feasible if
-    :math:`\\|A x - b\\|_\\infty \\le` :data:`FEASIBILITY_RCOND`
-    :math:`\\max(1, \\|b\\|_\\infty, \\max_a \\sum_j |A_{aj} x_j|)` (:func:`equality_residual`).
+    (``rho = 0``, ``w = 1``, no equalities, a cold working set) from the clipped
+    ``x``. Each term is, within a factor of 4, the squared distance of ``x`` to the
+    hyperplane of row ``a``, so rows of very different norms weigh alike: on the
+    plain :math:`\\|A x - b\\|^2`, a row a million times smaller than another has
+    a gradient below the release threshold the large row sets, and phase 1
+    stopped short of it. Scaling by powers of two (:func:`_equilibrate`) is exact,
+    so each row keeps its bits. The point is feasible if every distance
+    :math:`|A_a x - b_a| / \\|A_a\\|_2` is at most :data:`FEASIBILITY_RCOND`
+    :math:`\\max(1, \\|x\\|_\\infty)`.
 
     Args:
         A: ``(m, n)`` equality matrix.
@@ -970,25 +1024,28 @@ def _phase1(
         x: ``(n,)`` start on entry, the phase-1 point on exit.
         mult: ``(n,)`` receives phase 1's reduced gradient.
         max_iter: Iteration cap.
-        ws: Float workspace of ``2 n +`` :func:`workspace_size` ``(n, 0, m)`` entries.
+        ws: Float workspace of ``2 n + m n + m +`` :func:`workspace_size` ``(n, 0, m)`` entries.
         n: Variables.
 
     Returns:
         ``(status, iterations)``: :data:`SOLVED` for a feasible point,
-        :data:`INFEASIBLE` if the residual is too large, else :func:`bls_solve`'s status.
+        :data:`INFEASIBLE` if a distance is too large, else :func:`bls_solve`'s status.
     """
+    m = A.shape[0]
     ones = ws[0:n]
     st1 = ws[n : 2 * n]
     for i in range(n):
         ones[i] = 1.0
         st1[i] = 0.0
-    rest = ws[2 * n :]
+    As = ws[2 * n : 2 * n + m * n].reshape(m, n)
+    bs = ws[2 * n + m * n : 2 * n + m * n + m]
+    _equilibrate(A, b, As, bs)
+    rest = ws[2 * n + m * n + m :]
     none = rest[0:0].reshape(0, n)
-    st, it1 = bls_solve(A, b, 0.0, ones, none, rest[0:0], lb, ub, x, st1, mult, max_iter, rest)
+    st, it1 = bls_solve(As, bs, 0.0, ones, none, rest[0:0], lb, ub, x, st1, mult, max_iter, rest)
     if st != SOLVED:
         return st, it1
-    resid, scale = equality_residual(A, b, x)
-    if resid > FEASIBILITY_RCOND * scale:
+    if not _rows_feasible(A, b, x):
         return INFEASIBLE, it1
     return SOLVED, it1
 
@@ -1011,9 +1068,9 @@ def bls_solve_any_start(
 ) -> tuple[int, int]:
     """:func:`bls_solve` from any start: with equalities, phase 1 finds a feasible point first.
 
-    Phase 1 (:func:`_phase1`) minimises ``1/2 ||A x - b||^2`` over the box from the clipped ``x``
-    (same method, ``rho = 0``, cold working set); if its residual exceeds
-    :data:`FEASIBILITY_RCOND` times the equality scale the problem is reported
+    Phase 1 (:func:`_phase1`) minimises the squared distances to the equalities' hyperplanes over
+    the box from the clipped ``x`` (same method, ``rho = 0``, cold working set); if a distance exceeds
+    :data:`FEASIBILITY_RCOND` ``max(1, |x|_inf)`` the problem is reported
     :data:`INFEASIBLE` (``x`` is then the phase-1 point). Otherwise phase 2 is
     :func:`bls_solve` from that point with the warm ``state``. The iteration
     count is the sum of both phases. ``ws`` needs :func:`any_start_workspace_size`

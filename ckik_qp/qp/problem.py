@@ -258,6 +258,9 @@ class QPBackend(ABC):
     retry_on_error: ClassVar[bool] = False
     #: Whether the solver object is kept and updated between calls (else rebuilt).
     reuses_solver: ClassVar[bool] = False
+    #: Whether the solver needs a positive definite Hessian (then a problem with ``rho = 0`` and a
+    #: rank-deficient ``M`` fails); the others accept a positive semi-definite one.
+    needs_definite_hessian: ClassVar[bool] = False
 
     def __init__(self, **settings: Any) -> None:
         self.settings: dict[str, Any] = {**self.default_settings, **settings}
@@ -435,6 +438,14 @@ def supported_backends() -> list[str]:
 def installed_backends() -> list[str]:
     """The supported backends whose libraries are installed."""
     return [name for name, info in BACKENDS.items() if info.installed()]
+
+
+def semidefinite_backends() -> list[str]:
+    """The installed backends that accept a positive semi-definite Hessian.
+
+    Those without :attr:`QPBackend.needs_definite_hessian`.
+    """
+    return [name for name in installed_backends() if not backend_class(name).needs_definite_hessian]
 
 
 def check_backend(name: Any, field: str = "backend") -> str:

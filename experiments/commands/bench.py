@@ -89,7 +89,7 @@ def run(args: argparse.Namespace) -> int:
     if args.max_iterations is not None:  # checked before any section runs, under the option's name
         val.integer("--max-iterations", args.max_iterations, minimum=0, maximum=MAX_ITERATIONS_LIMIT)
     if args.regularization is not None:
-        val.real("--regularization", args.regularization, minimum=0.0, strict=True)
+        val.real("--regularization", args.regularization, minimum=0.0)
     for b in args.backend or []:
         check_backend(b, "--backend")
     precompile(kernels_of(solvers.create(n) for n in names))  # compiling is not what the sections time

@@ -23,6 +23,7 @@ class QuadprogBackend(QpsolversBackend):
     name = "quadprog"
     solver = "quadprog"
     tolerance = 1e-9
+    needs_definite_hessian = True
 
     def _status(self, solution: Any) -> str:
         return "solved" if solution.found else "constraints are inconsistent"
