@@ -661,6 +661,17 @@ _ARGS: list[tuple[str, Argv, str]] = [
     ),
     ("table-sweep", lambda f: ["table", f.db, "--sweep", "huge"], r"--sweep: got 'huge', expected one of 'tiny'"),
     (
+        "failures-missing",
+        lambda f: ["failures", str(f.root / "nowhere")],
+        r"DIR: got '.*nowhere', expected a folder holding sweep\.sqlite",
+    ),
+    (
+        "failures-strategy",
+        lambda f: ["failures", f.db, "--strategy", "hqp"],
+        r"--strategy: got 'hqp', expected one of 'drm', 'crmrc' \(strategy labels in the store\)",
+    ),
+    ("failures-sweep", lambda f: ["failures", f.db, "--sweep", "huge"], r"--sweep: got 'huge', expected one of 'tiny'"),
+    (
         "plot-sweep-by-unknown",
         lambda f: ["plot-sweep", f.db, "--out", str(f.root / "p1"), "--by", "dampin"],
         r"--by: got 'dampin', expected one of",

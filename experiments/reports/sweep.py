@@ -130,7 +130,7 @@ def summarize(
     out = []
     for values, g in df.groupby(keys, sort=False, dropna=False):
         vals = values if isinstance(values, tuple) else (values,)
-        row: dict[str, Any] = {k: _plain(v) for k, v in zip(keys, vals, strict=True)}
+        row: dict[str, Any] = {k: plain_value(v) for k, v in zip(keys, vals, strict=True)}
         n = len(g)
         k = int(g["converged"].sum())
         low, high = wilson_interval(k, n)
@@ -166,7 +166,8 @@ def summarize(
     return summary.sort_values(keys, key=sort_key, kind="stable").reset_index(drop=True)
 
 
-def _plain(v: Any) -> Any:
+def plain_value(v: Any) -> Any:
+    """A grouping value as a plain Python value: numpy scalars unwrapped, NaN as ``None``."""
     if isinstance(v, np.generic):
         v = v.item()
     if isinstance(v, float) and math.isnan(v):
