@@ -131,6 +131,24 @@ def test_grid_columns_are_none_where_the_key_does_not_apply(tmp_path):
     assert df.set_index("strategy")["backend"].to_dict() == {"drm": None, "hqp": "osqp"}
 
 
+def test_a_frame_of_some_columns_holds_the_same_values_as_the_whole_frame(tmp_path):
+    info = {"grid": [{"key": "strategy.backend", "values": ["osqp", "proxqp"]}]}
+    grid = [{"strategy.backend": "osqp"}, {"strategy.backend": "x"}]
+    rows = [make_row(t, s, grid_point=i, grid=grid[i]) for t in range(3) for s in ("hqp", "sns") for i in (0, 1)]
+    with Store(tmp_path) as store:
+        store.register_sweep("s", "fp", info, [])
+        store.write(rows)
+        lean = store.frame(columns=("strategy", "converged", "parameters"))
+        whole = store.frame()
+        with pytest.raises(InvalidInput, match=r"columns: got \['nope'\], expected names of stored columns: key, "):
+            store.frame(columns=("strategy", "nope"))
+    assert list(lean.columns) == ["strategy", "parameters", "grid", "converged", "backend"] and len(lean) == 12
+    order = ["strategy", "backend", "converged"]
+    a = lean.sort_values(order).reset_index(drop=True)
+    b = whole[lean.columns].sort_values(order).reset_index(drop=True)
+    assert a.to_dict("records") == b.to_dict("records")
+
+
 def test_duplicate_keys_are_ignored_and_a_failing_batch_writes_nothing(tmp_path):
     with Store(tmp_path) as store:
         assert store.write([make_row(0), make_row(1)]) == 2

@@ -32,7 +32,7 @@ import pandas as pd
 
 from ckik_qp.exceptions import InvalidInput, UnknownName
 from experiments.reports.tables import markdown_table
-from experiments.sweeps.store import FAILURES, Store, SweepInfo, grid_column
+from experiments.sweeps.store import COLUMNS, FAILURES, Store, SweepInfo, grid_column
 
 #: Two-sided 95 % standard normal quantile.
 Z95 = 1.959963984540054
@@ -96,8 +96,10 @@ def _with_columns(df: pd.DataFrame, by: Sequence[str]) -> pd.DataFrame:
             params = sorted({k for d in df["parameters"] for k in d} | {k for d in df["settings"] for k in d})
             raise UnknownName("--by", name, sorted(set(df.columns) | set(params)), "columns, parameters, settings")
     for name in by:
-        if any(isinstance(v, (list, dict)) for v in df[name]):
-            raise InvalidInput("--by", name, "a column of single values (this one holds lists or mappings)")
+        try:
+            pd.unique(df[name])  # lists and mappings are unhashable
+        except TypeError:
+            raise InvalidInput("--by", name, "a column of single values (this one holds lists or mappings)") from None
     return df
 
 
@@ -271,6 +273,23 @@ def side_by_side(summary: pd.DataFrame, keys: Sequence[str]) -> str:
     return "Convergence rate [95 % Wilson interval], strategies side by side:\n\n" + markdown_table(header, rows, align)
 
 
+#: The stored columns :func:`summarize` reads (grid columns come from ``grid``); ``parameters`` and
+#: ``settings`` are read too when ``--by`` names a strategy parameter or a setting.
+SUMMARY_COLUMNS = (
+    "sweep",
+    "strategy",
+    "grid",
+    "converged",
+    "iterations",
+    "position_error",
+    "orientation_error",
+    "divergence",
+    "limit_violations",
+    "failure",
+    "time_per_iteration_us",
+)
+
+
 def sweep_table(
     directory: str | Path,
     by: Sequence[str] | None = None,
@@ -283,7 +302,11 @@ def sweep_table(
         sweeps = store.sweeps()
         if sweep is not None and sweep not in [s.name for s in sweeps]:
             raise UnknownName("--sweep", sweep, [s.name for s in sweeps], f"sweeps in {store.path}")
-        df = store.frame(sweep)
+        names = set(by or ())
+        columns: tuple[str, ...] = (*SUMMARY_COLUMNS, *sorted(names & set(COLUMNS)))
+        if names - set(COLUMNS) - {grid_column(k) for s in sweeps for k in s.grid_keys}:
+            columns = (*columns, "parameters", "settings")  # --by names a parameter or a setting
+        df = store.frame(sweep, columns)
     if sweep is not None:
         sweeps = [s for s in sweeps if s.name == sweep]
     if df.empty:

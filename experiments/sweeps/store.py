@@ -475,19 +475,41 @@ class Store:
             return int(self.conn.execute("SELECT COUNT(*) FROM trials").fetchone()[0])
         return int(self.conn.execute("SELECT COUNT(*) FROM trials WHERE sweep = ?", (sweep,)).fetchone()[0])
 
-    def frame(self, sweep: str | None = None) -> pd.DataFrame:
-        """The rows as a DataFrame (see :func:`load_trials`)."""
-        sql = f"SELECT {', '.join(COLUMNS)} FROM trials"
+    def frame(self, sweep: str | None = None, columns: Sequence[str] | None = None) -> pd.DataFrame:
+        """The rows as a DataFrame (see :func:`load_trials`).
+
+        Args:
+            sweep: Only this sweep.
+            columns: Only these columns of :data:`COLUMNS` (``grid`` is always read, for
+                the grid columns), in storage order rather than sorted. Reading the
+                few columns a summary needs, and not the configurations of every
+                row, is what keeps ``ckik table`` on a million rows within seconds.
+                The decoded JSON values of such a frame are shared between rows
+                with the same text: read them, do not change them in place.
+        """
+        wanted = COLUMNS if columns is None else tuple(c for c in COLUMNS if c in columns or c == "grid")
+        unknown = sorted(set(columns or ()) - set(COLUMNS))
+        if unknown:
+            raise InvalidInput("columns", unknown, f"names of stored columns: {', '.join(COLUMNS)}")
+        sql = f"SELECT {', '.join(wanted)} FROM trials"
         params: tuple[Any, ...] = ()
         if sweep is not None:
             sql += " WHERE sweep = ?"
             params = (sweep,)
-        sql += " ORDER BY sweep, trial, grid_point, strategy"
+        if columns is None:  # a summary's order is its own: a sequential scan reads faster than the index
+            sql += " ORDER BY sweep, trial, grid_point, strategy"
         records = self.conn.execute(sql, params).fetchall()
         data: dict[str, pd.Series] = {}
-        for j, c in enumerate(COLUMNS):
+        for j, c in enumerate(wanted):
             values = [r[j] for r in records]
-            if c in JSON_COLUMNS:
+            if c in JSON_COLUMNS and columns is not None:
+                decoded: dict[str, Any] = {}
+                data[c] = pd.Series(
+                    [None if v is None else decoded[v] if v in decoded else decoded.setdefault(v, json.loads(v))
+                     for v in values],
+                    dtype=object,
+                )  # fmt: skip
+            elif c in JSON_COLUMNS:
                 data[c] = pd.Series([None if v is None else json.loads(v) for v in values], dtype=object)
             elif c in _FLOAT_COLUMNS:
                 data[c] = pd.Series([math.nan if v is None else float(v) for v in values], dtype=float)
@@ -498,10 +520,13 @@ class Store:
             else:  # text; object dtype keeps None as None (failure, pair)
                 data[c] = pd.Series(values, dtype=object)
         df = pd.DataFrame(data)
+        # Grid columns from the distinct grid texts (a sweep has a handful), mapped onto the rows.
+        texts = pd.Series([r[wanted.index("grid")] for r in records], dtype=object)
+        grids = {t: json.loads(t) for t in texts.dropna().unique()}
         keys: list[str] = []
         for info in self.sweeps():
             keys += [k for k in info.grid_keys if k not in keys]
-        for g in df["grid"]:
+        for g in grids.values():
             keys += [k for k in g if k not in keys]
         by_column: dict[str, list[str]] = {}
         for k in keys:
@@ -510,7 +535,8 @@ class Store:
             if col in COLUMNS:
                 raise InvalidInput(f"grid.{ks[0]}", ks[0], f"a grid key whose last component is not the column {col!r}")
             # sweeps of one folder may name the same column by different keys (settings.damping, strategy.damping)
-            df[col] = pd.Series([next((g[k] for k in ks if k in g), None) for g in df["grid"]], dtype=object)
+            value = {t: next((g[k] for k in ks if k in g), None) for t, g in grids.items()}
+            df[col] = pd.Series([value.get(t) if t is not None else None for t in texts], dtype=object)
         return df
 
 
