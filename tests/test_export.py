@@ -48,14 +48,18 @@ trials: 3
 """
 
 
-@pytest.fixture(scope="module")
-def db(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """A real store: 16 rows of sweep 'tiny' and 3 of sweep 'other'."""
-    root = tmp_path_factory.mktemp("export")
-    for name, text in (("tiny.yaml", TINY), ("other.yaml", OTHER)):
+def sweep_store(root: Path, configs: dict[str, str]) -> Path:
+    """Run sweep configs (file name -> YAML text), in order, into one store ``root/db``; returns the folder."""
+    for name, text in configs.items():
         (root / name).write_text(text)
         run_sweep(load_sweep(root / name), root / "db", workers=0, quiet=True)
     return root / "db"
+
+
+@pytest.fixture(scope="module")
+def db(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """A real store: 16 rows of sweep 'tiny' and 3 of sweep 'other'."""
+    return sweep_store(tmp_path_factory.mktemp("export"), {"tiny.yaml": TINY, "other.yaml": OTHER})
 
 
 def _copy_store(db: Path, to: Path) -> Path:

@@ -11,6 +11,34 @@ from __future__ import annotations
 
 from types import ModuleType
 
-from experiments.commands import bench, export, fk, plot, plot_sweep, reproduce, run, sweep, table, track, view, warmup
+from experiments.commands import (
+    bench,
+    compare,
+    export,
+    fk,
+    plot,
+    plot_sweep,
+    reproduce,
+    run,
+    sweep,
+    table,
+    track,
+    view,
+    warmup,
+)
 
-COMMANDS: list[ModuleType] = [fk, run, reproduce, plot, sweep, table, export, plot_sweep, bench, track, view, warmup]
+COMMANDS: list[ModuleType] = [
+    fk,
+    run,
+    reproduce,
+    plot,
+    sweep,
+    table,
+    compare,
+    export,
+    plot_sweep,
+    bench,
+    track,
+    view,
+    warmup,
+]

@@ -184,14 +184,15 @@ def _value_key(v: Any) -> tuple[int, Any]:
     return (2, str(v))
 
 
-def _key(v: Any) -> Any:
+def group_cell(v: Any) -> Any:
     """A grouping value as written in Markdown: floats in ``%g`` form (``1e-06``, ``0.01``)."""
     if isinstance(v, float) and not math.isnan(v):
         return f"{v:g}"
     return v
 
 
-def _pct(rate: float, low: float, high: float) -> str:
+def rate_cell(rate: float, low: float, high: float) -> str:
+    """A rate and its interval as written in Markdown: ``"97.8 % [96.7, 98.5]"`` (percent, one decimal)."""
     return f"{100 * rate:.1f} % [{100 * low:.1f}, {100 * high:.1f}]"
 
 
@@ -232,9 +233,9 @@ def render(summary: pd.DataFrame, fmt: str = "md", divergence_mm: float = DEFAUL
     for r in summary.to_dict("records"):
         rows.append(
             [
-                *[_key(r[k]) for k in keys],
+                *[group_cell(r[k]) for k in keys],
                 r["trials"],
-                _pct(r["rate"], r["rate_low"], r["rate_high"]),
+                rate_cell(r["rate"], r["rate_low"], r["rate_high"]),
                 _num(r["iterations_median"]),
                 _num(r["iterations_p90"]),
                 _num(r["position_error_median"]),
@@ -258,12 +259,12 @@ def side_by_side(summary: pd.DataFrame, keys: Sequence[str]) -> str:
     labels = list(dict.fromkeys(summary["strategy"]))
     groups: dict[tuple[Any, ...], dict[str, str]] = {}
     for r in summary.to_dict("records"):
-        groups.setdefault(tuple(r[k] for k in others), {})[r["strategy"]] = _pct(
+        groups.setdefault(tuple(r[k] for k in others), {})[r["strategy"]] = rate_cell(
             r["rate"], r["rate_low"], r["rate_high"]
         )
     header = [*others, *labels] if others else ["", *labels]
     rows = [
-        [*([_key(v) for v in g] if others else ["convergence"]), *[cells.get(s) for s in labels]]
+        [*([group_cell(v) for v in g] if others else ["convergence"]), *[cells.get(s) for s in labels]]
         for g, cells in groups.items()
     ]
     align = ["l"] * max(len(others), 1) + ["r"] * len(labels)

@@ -3,9 +3,10 @@
 from __future__ import annotations
 
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
-from experiments.runner import RunRecord
+if TYPE_CHECKING:  # an annotation only: importing the runner loads numba and every strategy
+    from experiments.runner import RunRecord
 
 CONVERGENCE_COLUMNS: tuple[tuple[str, str], ...] = (
     ("case", "case"),
