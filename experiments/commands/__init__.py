@@ -13,6 +13,7 @@ from types import ModuleType
 
 from experiments.commands import (
     bench,
+    compare,
     export,
     failures,
     fk,
@@ -34,6 +35,7 @@ COMMANDS: list[ModuleType] = [
     plot,
     sweep,
     table,
+    compare,
     export,
     failures,
     plot_sweep,
