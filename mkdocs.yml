@@ -116,4 +116,5 @@ nav:
           - Case files: api/experiments/runner.md
           - Configuration: api/experiments/config.md
           - Sweeps and the store: api/experiments/sweeps.md
+          - Reports: api/experiments/reports.md
           - Interactive views: api/experiments/view.md
