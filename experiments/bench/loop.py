@@ -12,6 +12,7 @@ from __future__ import annotations
 import math
 import statistics
 import time
+import tracemalloc
 from collections.abc import Callable
 from dataclasses import dataclass
 
@@ -49,6 +50,8 @@ class BatchRow:
     us_per_trial_iteration: float
     trial_iterations: int
     compiled: bool
+    #: Peak memory Python's allocators (numpy's included) held during one more call, MiB (``tracemalloc``).
+    peak_mb: float
 
 
 # ----------------------------------------------------------------- the baseline
@@ -239,9 +242,23 @@ def batch_throughput(
     runs = [solve_batch(robot, lambda: solvers.create(build), starts, targets, s) for _ in range(max(repeats, 1))]
     per = [r.time_per_trial_iteration_us for r in runs]
     res = runs[-1]
+    del runs
     label = spec if isinstance(spec, str) else str(spec.get("label") or spec.get("name"))
+    tracemalloc.start()
+    try:  # an untimed call: tracing allocations slows the Python driver, not the compiled loop
+        solve_batch(robot, lambda: solvers.create(build), starts, targets, s)
+        peak = tracemalloc.get_traced_memory()[1]
+    finally:
+        tracemalloc.stop()
     return BatchRow(
-        label, robot.name, robot.n_segments, batch, statistics.median(per), int(res.iterations.sum()), res.compiled
+        label,
+        robot.name,
+        robot.n_segments,
+        batch,
+        statistics.median(per),
+        int(res.iterations.sum()),
+        res.compiled,
+        peak / 2**20,
     )
 
 
@@ -323,6 +340,17 @@ def pivot_table(rows: list[BatchRow], column: str) -> str:
         body.append(line)
     label = "batch" if column == "batch" else "segments"
     return markdown_table(["strategy"] + [f"{label} {k}" for k in keys], body, ["l"] + ["r"] * len(keys))
+
+
+def memory_table(rows: list[BatchRow]) -> str:
+    """Strategies as rows, batch sizes as columns, peak memory of ``solve_batch`` (MB) in the cells."""
+    from experiments.reports.tables import markdown_table
+
+    keys = sorted({r.batch for r in rows})
+    names = list(dict.fromkeys(r.strategy for r in rows))
+    cell = {(r.strategy, r.batch): r for r in rows}
+    body = [[n] + [f"{cell[n, k].peak_mb:.3g}" if (n, k) in cell else "-" for k in keys] for n in names]
+    return markdown_table(["strategy"] + [f"batch {k}" for k in keys], body, ["l"] + ["r"] * len(keys))
 
 
 def reproduce_compute() -> ReproduceRow:

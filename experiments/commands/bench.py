@@ -24,6 +24,7 @@ from __future__ import annotations
 import argparse
 import platform
 from dataclasses import asdict
+from pathlib import Path
 from typing import Any
 
 from experiments.commands.common import print_json
@@ -32,6 +33,8 @@ from experiments.commands.common import print_json
 SUPPORTED_BACKENDS = ("daqp", "activeset", "proxqp", "osqp", "quadprog", "clarabel", "cvxpy")
 #: Largest ``--batch`` (the memory of a batch grows linearly with it).
 MAX_BATCH = 1_000_000
+#: Most segments of the scaling section's robots.
+MAX_SEGMENTS = 8
 #: The case file of the backends section (as :data:`experiments.bench.qp.TABLE3_CONFIG`).
 TABLE3_CONFIG = "paper_table3.yaml"
 
@@ -54,7 +57,24 @@ def register(sub: argparse._SubParsersAction[argparse.ArgumentParser]) -> None:
     p.add_argument("--batch", action="append", type=int, metavar="B", help="batch sizes (default 1 10 100 1000)")
     p.add_argument("--backend", action="append", metavar="NAME", help="time this backend (repeatable; default: all)")
     p.add_argument("--casefile", metavar="FILE", help="backends: use the cases and settings of this case file")
-    p.add_argument("--max-iterations", type=int, metavar="N", help="backends: cap the loop iterations of each run")
+    p.add_argument(
+        "--max-iterations",
+        type=int,
+        metavar="N",
+        help="cap the loop iterations of each run (backends: default none; batch: 1000; scaling: 500)",
+    )
+    p.add_argument(
+        "--segments",
+        action="append",
+        type=int,
+        metavar="K",
+        help=f"scaling: robots of K segments (repeatable; 1..{MAX_SEGMENTS}; default 1 2 3 5)",
+    )
+    p.add_argument(
+        "--figure",
+        metavar="DIR",
+        help="also draw the batch and scaling sections: DIR/bench-batch.png, DIR/bench-scaling.png (needs plots)",
+    )
     p.add_argument("--regularization", type=float, metavar="RHO", help="backends: hqp level-1 regularization")
     p.add_argument("--json", action="store_true", help="print one JSON object with a list of rows per section")
     p.set_defaults(handler=run)
@@ -72,6 +92,7 @@ def run(args: argparse.Namespace) -> int:
         batch_rows,
         latency_rows,
         latency_table,
+        memory_table,
         pivot_table,
         reproduce_compute,
         scaling_rows,
@@ -90,6 +111,13 @@ def run(args: argparse.Namespace) -> int:
         val.integer("--max-iterations", args.max_iterations, minimum=0, maximum=MAX_ITERATIONS_LIMIT)
     if args.regularization is not None:
         val.real("--regularization", args.regularization, minimum=0.0)
+    segments = args.segments or [1, 2, 3, 5]
+    for k in segments:
+        val.integer("--segments", k, minimum=1, maximum=MAX_SEGMENTS)
+    if args.figure is not None:
+        from ckik_qp.extras import require
+
+        require("matplotlib", "plots", "benchmark figures (ckik bench --figure)")
     for b in args.backend or []:
         check_backend(b, "--backend")
     precompile(kernels_of(solvers.create(n) for n in names))  # compiling is not what the sections time
@@ -118,19 +146,25 @@ def run(args: argparse.Namespace) -> int:
         out["backends"] = [q.record() for q in qrows]
         text += ["## HQP per QP backend (Table III)", bench_table(qrows)]
     if "batch" in sections:
-        brows = batch_rows(names, sizes)
+        its = 1000 if args.max_iterations is None else args.max_iterations
+        brows = batch_rows(names, sizes, max_iterations=its)
         out["batch"] = [asdict(b) for b in brows]
-        text += [
-            "## Batched engine, us per trial-iteration (paper robot, uniform pairs, <= 1000 iterations)",
-            pivot_table(brows, "batch"),
-        ]
+        title = f"Batched engine, us per trial-iteration (paper robot, uniform pairs, <= {its} iterations)"
+        text += [f"## {title}", pivot_table(brows, "batch"), "Peak memory of solve_batch, MB:", memory_table(brows)]
+        if args.figure is not None:
+            from experiments.plots.bench import batch_figure
+
+            text.append(f"figure: {batch_figure(brows, Path(args.figure) / 'bench-batch.png', title)}")
     if "scaling" in sections:
-        srows = scaling_rows(names, [1, 2, 3, 5], max(sizes))
+        its = 500 if args.max_iterations is None else args.max_iterations
+        srows = scaling_rows(names, segments, max(sizes), max_iterations=its)
         out["scaling"] = [asdict(s) for s in srows]
-        text += [
-            f"## Scaling with the number of segments, us per trial-iteration (batch {max(sizes)})",
-            pivot_table(srows, "segments"),
-        ]
+        title = f"Scaling with the number of segments, us per trial-iteration (batch {max(sizes)}, <= {its} iterations)"
+        text += [f"## {title}", pivot_table(srows, "segments")]
+        if args.figure is not None:
+            from experiments.plots.bench import scaling_figure
+
+            text.append(f"figure: {scaling_figure(srows, Path(args.figure) / 'bench-scaling.png', title)}")
     if "control" in sections:
         from experiments.bench.control import control_row, control_table
 
