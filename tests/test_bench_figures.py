@@ -19,7 +19,7 @@ def test_batch_and_scaling_sections_write_their_figures_and_memory(tmp_path, cap
     for name in ("bench-batch.png", "bench-scaling.png"):
         path = tmp_path / name
         assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"figure: {path}" in out
-    assert "Peak memory of solve_batch, MB:" in out and "<= 3 iterations" in out
+    assert "Peak memory of solve_batch, MiB:" in out and "<= 3 iterations" in out
     assert main([*args, "--json"]) == 0
     rows = json.loads(capsys.readouterr().out)
     assert {r["batch"] for r in rows["batch"]} == {1, 4} and {r["segments"] for r in rows["scaling"]} == {1, 3}

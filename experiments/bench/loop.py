@@ -343,7 +343,7 @@ def pivot_table(rows: list[BatchRow], column: str) -> str:
 
 
 def memory_table(rows: list[BatchRow]) -> str:
-    """Strategies as rows, batch sizes as columns, peak memory of ``solve_batch`` (MB) in the cells."""
+    """Strategies as rows, batch sizes as columns, peak memory of ``solve_batch`` (MiB) in the cells."""
     from experiments.reports.tables import markdown_table
 
     keys = sorted({r.batch for r in rows})

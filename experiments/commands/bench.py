@@ -150,7 +150,7 @@ def run(args: argparse.Namespace) -> int:
         brows = batch_rows(names, sizes, max_iterations=its)
         out["batch"] = [asdict(b) for b in brows]
         title = f"Batched engine, us per trial-iteration (paper robot, uniform pairs, <= {its} iterations)"
-        text += [f"## {title}", pivot_table(brows, "batch"), "Peak memory of solve_batch, MB:", memory_table(brows)]
+        text += [f"## {title}", pivot_table(brows, "batch"), "Peak memory of solve_batch, MiB:", memory_table(brows)]
         if args.figure is not None:
             from experiments.plots.bench import batch_figure
 

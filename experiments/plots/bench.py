@@ -37,7 +37,7 @@ def batch_figure(rows: Sequence[BatchRow], path: str | Path, title: str) -> Path
     for label, (xs, ys) in _lines(rows, "batch", "peak_mb").items():
         memory_ax.plot(xs, ys, label=drawable(label), **{**line_style(label), **marker_style(label)})
     time_ax.set(xscale="log", xlabel="batch size (trials)", ylabel="us per trial-iteration", ylim=(0, None))
-    memory_ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="peak memory of solve_batch, MB")
+    memory_ax.set(xscale="log", yscale="log", xlabel="batch size (trials)", ylabel="peak memory of solve_batch, MiB")
     time_ax.set_title("time per trial-iteration")
     memory_ax.set_title("memory")
     for ax in (time_ax, memory_ax):
