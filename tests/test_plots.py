@@ -765,7 +765,7 @@ def test_every_embedded_figure_has_its_command_next_to_it():
             assert image.exists(), (doc.name, m.group(1))
             folder = image.parent.relative_to(root).as_posix()
             window = text[max(0, m.start() - 2500) : m.start()]
-            cmd = [ln for ln in window.splitlines() if re.match(r"^`?ckik (plot|plot-sweep|track|reproduce)", ln)]
+            cmd = [ln for ln in window.splitlines() if re.match(r"^`?ckik (plot|plot-sweep|track|reproduce|bench)", ln)]
             assert any(folder in ln for ln in cmd), (doc.name, m.group(1), cmd)
 
 
