@@ -21,8 +21,9 @@ cache entry of every kernel that calls it.
 
 The floating-point results do not change: without fast-math flags LLVM's
 optimisations keep IEEE semantics, so when a helper's module is optimised (once
-in the caller, or twice) decides speed, never the bits. ``tests/test_compiled.py``
-checks both.
+in the caller, or twice) decides speed, never the bits. ``tests/test_callee.py``
+checks this on a rounding-sensitive chain of helpers, and ``tests/test_python_path.py``
+on the real kernels against plain Python.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ import contextlib
 from collections.abc import Iterator
 from typing import Any
 
-from numba.core import codegen, sigutils
+from numba.core import codegen
 from numba.core.compiler_lock import global_compiler_lock
 
 _callers_being_typed = 0
@@ -171,10 +172,3 @@ def compile_for_callers(dispatcher: Any) -> Any:
     dispatcher.add_overload = add_overload
     cache.save_overload = save_overload
     return dispatcher
-
-
-def entry_of(dispatcher: Any, signature: Any) -> Any:
-    """numba's compiled function of ``dispatcher`` for ``signature``, finishing a callee-only one."""
-    args, _ = sigutils.normalize_signature(signature)
-    entry = dispatcher.overloads[tuple(args)].entry_point
-    return entry.compiled() if isinstance(entry, CalleeEntry) else entry
