@@ -49,7 +49,7 @@ def _free_port() -> int:
 
 
 def _peak_mb(pid: int) -> float:
-    """``VmHWM`` of a live process, MB (0 once it is gone)."""
+    """``VmHWM`` of a live process, MiB (0 once it is gone)."""
     try:
         for line in Path(f"/proc/{pid}/status").read_text().splitlines():
             if line.startswith("VmHWM:"):
@@ -130,7 +130,7 @@ def main() -> int:
         with dask_cluster(w) as address:
             runs.append(measure(f"Dask, {w} local workers", args.config, args.trials, ["--scheduler", address]))
     print(f"`{args.config.name}`, --trials {args.trials}:\n")
-    print("| set-up | rows | wall s | rows/s | parent peak MB |")
+    print("| set-up | rows | wall s | rows/s | parent peak MiB |")
     print("|---|---:|---:|---:|---:|")
     for r in runs:
         print(f"| {r.setup} | {r.rows} | {r.seconds:.1f} | {r.rows_per_second:.1f} | {r.parent_peak_mb:.0f} |")
