@@ -16,12 +16,17 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit
 from ckik_qp.compiled.workspace import workspace_size
+from ckik_qp.compiled.lanes import CAP, ix
+from ckik_qp.ik import lanes as ln
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
 from ckik_qp.linalg.kernels import damped_solve_masked, uniform_scale_kernel
+from ckik_qp.linalg.lanes import damped6_lanes
 from ckik_qp.validation import FloatArray
 
 
@@ -81,6 +86,52 @@ def crmrc_step(
     return s
 
 
+#: Workspace of the scalar step a lane falls back to.
+_LANE_WS = workspace_size(ln.N)
+
+
+@ln.lane_kernel
+def crmrc_lanes(
+    nact: int,
+    S: FloatArray,
+    H: Any,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+) -> None:
+    """:func:`crmrc_step` on lanes (the lanes ABI of :mod:`ckik_qp.ik.lanes`), the same bits.
+
+    The solve runs vectorised (:func:`~ckik_qp.linalg.lanes.damped6_lanes`); a lane whose
+    Cholesky factorisation failed runs :func:`crmrc_velocity` itself (the ``eigh`` branch).
+    """
+    damping = params[0]
+    scaling = params[1] != 0.0
+    fail = ln.WS0
+    damped6_lanes(nact, S, ln.J0, ln.TW0, ln.QD0, ln.SCALE, fail, damping, qd_max, scaling)
+    for i in range(ln.N):
+        for l in range(nact):
+            H[i * CAP + l] = False
+    J = np.empty((6, ln.N))
+    v = np.empty(3)
+    w = np.empty(3)
+    out = np.empty(ln.N)
+    free = np.empty(ln.N, np.bool_)
+    ws = np.empty(_LANE_WS)
+    for l in range(nact):
+        if S[ix(fail, l)] != 0.0:
+            for i in range(6):
+                for c in range(ln.N):
+                    J[i, c] = S[ix(ln.J0 + ln.N * i + c, l)]
+            for i in range(3):
+                v[i] = S[ix(ln.TW0 + i, l)]
+                w[i] = S[ix(ln.TW0 + 3 + i, l)]
+            S[ix(ln.SCALE, l)] = crmrc_velocity(J, v, w, damping, qd_max, scaling, out, ws, free)
+            for c in range(ln.N):
+                S[ix(ln.QD0 + c, l)] = out[c]
+
+
 class CRMRC(Strategy):
     """Damped pseudoinverse RMRC; limits handled only by the loop's clamp.
 
@@ -99,4 +150,4 @@ class CRMRC(Strategy):
         self.scaling = val.flag("scaling", scaling)
 
     def compiled_step(self) -> CompiledStep:
-        return CompiledStep(crmrc_step, (self.damping, float(self.scaling)))
+        return CompiledStep(crmrc_step, (self.damping, float(self.scaling)), crmrc_lanes)

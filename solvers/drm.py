@@ -22,12 +22,17 @@ from __future__ import annotations
 
 from typing import Any
 
+import numpy as np
+
 from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit
 from ckik_qp.compiled.workspace import workspace_size
+from ckik_qp.compiled.lanes import CAP, ix
+from ckik_qp.ik import lanes as ln
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
 from ckik_qp.linalg.kernels import damped_solve_masked, prioritized_masked, uniform_scale_kernel
+from ckik_qp.linalg.lanes import damped6_lanes
 from ckik_qp.validation import FloatArray
 
 PRIORITY_MODES = ("reduced", "always")
@@ -120,6 +125,75 @@ def drm_step(
     return s
 
 
+#: Workspace of the scalar step a lane falls back to.
+_LANE_WS = workspace_size(ln.N)
+
+
+@ln.lane_kernel
+def drm_lanes(
+    nact: int,
+    S: FloatArray,
+    H: Any,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+) -> None:
+    """:func:`drm_step` on lanes (the lanes ABI of :mod:`ckik_qp.ik.lanes`), the same bits.
+
+    DRM's first pass (every variable free: with ``n = 6`` the plain eq. 11, then eq. 12)
+    runs vectorised for every lane (:func:`~ckik_qp.linalg.lanes.damped6_lanes`), with
+    the limit test of its update as a select. The lanes where that pass drops a
+    variable (or whose factorisation failed), and every lane with ``priority="always"``,
+    then run :func:`drm_velocity` itself, from the start: the variable-freezing loop stays
+    scalar, lane by lane.
+    """
+    damping = params[0]
+    scaling = params[1] != 0.0
+    always = params[2] != 0.0
+    redo = ln.WS0
+    if always:
+        for l in range(nact):
+            S[ix(redo, l)] = 1.0
+    else:
+        damped6_lanes(nact, S, ln.J0, ln.TW0, ln.QD0, ln.SCALE, redo, damping, qd_max, scaling)
+        lo = (lower[0], lower[1], lower[2], lower[3], lower[4], lower[5])
+        up = (upper[0], upper[1], upper[2], upper[3], upper[4], upper[5])
+        for l in range(nact):
+            drop = S[ix(redo, l)] != 0.0
+            for i in range(ln.N):
+                qn = S[ix(ln.Q0 + i, l)] + dt * S[ix(ln.QD0 + i, l)]
+                drop = drop | (qn > up[i]) | (qn < lo[i])
+            S[ix(redo, l)] = 1.0 if drop else 0.0
+    for i in range(ln.N):
+        for l in range(nact):
+            H[i * CAP + l] = False
+    q = np.empty(ln.N)
+    J = np.empty((6, ln.N))
+    v = np.empty(3)
+    w = np.empty(3)
+    out = np.empty(ln.N)
+    free = np.empty(ln.N, np.bool_)
+    ws = np.empty(_LANE_WS)
+    for l in range(nact):
+        if S[ix(redo, l)] != 0.0:
+            for c in range(ln.N):
+                q[c] = S[ix(ln.Q0 + c, l)]
+            for i in range(6):
+                for c in range(ln.N):
+                    J[i, c] = S[ix(ln.J0 + ln.N * i + c, l)]
+            for i in range(3):
+                v[i] = S[ix(ln.TW0 + i, l)]
+                w[i] = S[ix(ln.TW0 + 3 + i, l)]
+            S[ix(ln.SCALE, l)] = drm_velocity(
+                q, J, v, w, lower, upper, qd_max, dt, damping, scaling, always, out, free, ws
+            )
+            for c in range(ln.N):
+                S[ix(ln.QD0 + c, l)] = out[c]
+                H[c * CAP + l] = not free[c]
+
+
 class DRM(Strategy):
     """Dimension reduction with scaling (the paper's method).
 
@@ -140,4 +214,6 @@ class DRM(Strategy):
         self.priority = val.choice("priority", priority, PRIORITY_MODES)
 
     def compiled_step(self) -> CompiledStep:
-        return CompiledStep(drm_step, (self.damping, float(self.scaling), float(self.priority == "always")))
+        return CompiledStep(
+            drm_step, (self.damping, float(self.scaling), float(self.priority == "always")), drm_lanes
+        )

@@ -26,7 +26,7 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
 
     _numba_config: Any = numba.config
 
-    def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
+    def njit(fn: F, *, inline: bool = False, signature: Any = None, error_model: str = "python") -> F:
         """``numba.njit`` of ``fn`` cached in its module's source-keyed folder.
 
         Args:
@@ -34,9 +34,13 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
             inline: Inline it (at numba's IR level) into its compiled callers.
             signature: An explicit numba signature (then it compiles now, or loads
                 from the cache), or ``None`` to compile on first call.
+            error_model: numba's error model: ``"python"`` (a float division by zero
+                raises) or ``"numpy"`` (it gives the IEEE result, with no branch, so
+                loops with divisions can be vectorised; the bits of every division
+                that does not divide by zero are the same).
         """
         folder = cache_dir(fn.__module__)
-        options: dict[str, Any] = {"cache": folder is not None, "fastmath": False}
+        options: dict[str, Any] = {"cache": folder is not None, "fastmath": False, "error_model": error_model}
         options["inline"] = "always" if inline else "never"
         decorate = numba.njit(signature, **options) if signature is not None else numba.njit(**options)
         if folder is None:
@@ -133,7 +137,7 @@ except ImportError:  # pragma: no cover
         """Without numba there is no machine code."""
         raise RuntimeError("function_at needs numba")
 
-    def njit(fn: F, *, inline: bool = False, signature: Any = None) -> F:
+    def njit(fn: F, *, inline: bool = False, signature: Any = None, error_model: str = "python") -> F:
         """Without numba: ``fn`` itself."""
         return fn
 

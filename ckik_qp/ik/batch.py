@@ -70,6 +70,8 @@ class BatchResult:
     wall_time_s: float
     time_per_trial_iteration_us: float
     compiled: bool
+    #: The driver that ran: ``"lanes"``, ``"loop"`` or ``"python"`` (:attr:`ckik_qp.ik.engine.Outcome.engine`).
+    engine: str = "loop"
 
     def __len__(self) -> int:
         return int(self.converged.shape[0])
@@ -125,6 +127,7 @@ def solve_batch(
     settings: LoopSettings | None = None,
     *,
     compiled: bool = True,
+    engine: str = "auto",
 ) -> BatchResult:
     """Run the IK loop for every (start, target) pair.
 
@@ -136,6 +139,8 @@ def solve_batch(
         targets: ``B`` target poses.
         settings: Loop settings (Sec. IV defaults).
         compiled: Use the compiled step when the strategy has one.
+        engine: ``"auto"``, ``"loop"`` or ``"lanes"`` (:func:`ckik_qp.ik.engine.run_trials`):
+            whether a strategy with a lane kernel runs in the lanes engine; both give the same bits.
 
     Returns:
         The per-trial outcomes; they equal :func:`ckik_qp.ik.loop.solve`'s.
@@ -159,7 +164,16 @@ def solve_batch(
     first = make_strategy()
     val.instance("make_strategy()", first, Strategy, "a ckik_qp.Strategy")
     out = run_trials(
-        robot, make_strategy, S, P_t[:, None], R_t[:, None], cfg, compiled=compiled, first=first, isolate=True
+        robot,
+        make_strategy,
+        S,
+        P_t[:, None],
+        R_t[:, None],
+        cfg,
+        compiled=compiled,
+        first=first,
+        isolate=True,
+        engine=engine,
     )
     tr = out.setup.trials
     total = int(tr.updates.sum())
@@ -179,6 +193,7 @@ def solve_batch(
         wall_time_s=out.wall_time_s,
         time_per_trial_iteration_us=1e6 * out.wall_time_s / max(total, 1),
         compiled=out.compiled,
+        engine=out.engine,
     )
 
 

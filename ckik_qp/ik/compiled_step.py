@@ -187,10 +187,14 @@ class CompiledStep:
     Attributes:
         kernel: The step kernel.
         params: The parameters in the order the kernel reads them (floats; flags as 0/1).
+        lanes: Optionally the same step as a lane kernel (:class:`ckik_qp.ik.lanes.LaneKernel`, the
+            same bits with trials side by side in SIMD lanes); batches the lanes engine supports then
+            run in it (:func:`ckik_qp.ik.engine.run_trials`).
     """
 
     kernel: StepKernel
     params: tuple[float, ...]
+    lanes: Any = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.kernel, StepKernel):

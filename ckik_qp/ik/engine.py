@@ -287,7 +287,39 @@ def kernels_of(strategies: Iterable[Strategy]) -> list[Compilable]:
         if step is not None:
             kernels.setdefault(LOOP.name, LOOP)
             kernels.setdefault(step.kernel.name, step.kernel)
+            if step.lanes is not None:
+                from ckik_qp.ik.lanes import LANES
+
+                kernels.setdefault(LANES.name, LANES)
+                kernels.setdefault(step.lanes.name, step.lanes)
     return list(kernels.values())
+
+
+def lanes_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]:
+    """:func:`compiled_runner` for the lanes engine (:mod:`ckik_qp.ik.lanes`) and ``step.lanes``."""
+    from ckik_qp.ik import lanes
+
+    kernel = step.kernel
+    engine = lanes.LANES.function
+    function = step.lanes.function
+    params = step.parameter_array()
+    S, I, H = lanes.lanes_arrays()
+
+    def run() -> list[str]:
+        engine(function, params, setup.constants, setup.limits, setup.trials, S, I, H)
+        return [kernel.status_text(state) for state in setup.trials.step_state]
+
+    return run
+
+
+def uses_lanes(robot: Robot, step: CompiledStep | None, state_entries: int, *, follow: bool, record: bool) -> bool:
+    """Whether a run of ``step`` can go to the lanes engine: the step has a lane kernel and the engine
+    supports the robot and the run (:func:`ckik_qp.ik.lanes.supports`)."""
+    if step is None or step.lanes is None or not HAVE_NUMBA:
+        return False
+    from ckik_qp.ik import lanes
+
+    return lanes.supports(robot.n_segments, state_entries, follow=follow, record=record)
 
 
 def compiled_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]:
@@ -407,6 +439,12 @@ class Outcome:
     errors: list[str | None]
     wall_time_s: float
     compiled: bool
+    #: The driver that ran: ``"lanes"``, ``"loop"`` (the compiled loop) or ``"python"``.
+    engine: str = "loop"
+
+
+#: Values of ``run_trials(engine=...)``.
+ENGINES = ("auto", "loop", "lanes")
 
 
 def run_trials(
@@ -422,6 +460,7 @@ def run_trials(
     compiled: bool = True,
     first: Strategy | None = None,
     isolate: bool = False,
+    engine: str = "auto",
 ) -> Outcome:
     """Run the trials ``(starts[b], targets[b])`` to their ends.
 
@@ -440,7 +479,13 @@ def run_trials(
         isolate: On the Python path, a trial whose strategy raises ends with
             :data:`~ckik_qp.ik.rules.RAISED` and the others still run (else the
             exception propagates).
+        engine: For a compiled step: ``"auto"`` (the lanes engine of :mod:`ckik_qp.ik.lanes`
+            when the step has a lane kernel and the engine supports the run, else the
+            compiled loop), ``"loop"`` (always the compiled loop) or ``"lanes"`` (as
+            ``"auto"``; which one ran is :attr:`Outcome.engine`).
     """
+    if engine not in ENGINES:
+        raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
     strategy = first if first is not None else make_strategy()
     step = strategy.compiled_step() if compiled else None
     entries = step.kernel.state_entries(robot.n) if step is not None else 1
@@ -450,7 +495,10 @@ def run_trials(
     def fresh() -> Strategy:
         return made.pop() if made else make_strategy()
 
-    run = compiled_runner(setup, step) if step is not None else None
+    lanes = engine != "loop" and uses_lanes(robot, step, entries, follow=follow, record=record)
+    run = None
+    if step is not None:
+        run = lanes_runner(setup, step) if lanes else compiled_runner(setup, step)
     t0 = time.perf_counter()
     if run is not None:
         status = run()
@@ -458,4 +506,5 @@ def run_trials(
     else:
         status, errors = run_python(robot, fresh, setup, isolate=isolate)
     wall = time.perf_counter() - t0
-    return Outcome(setup, status, errors, wall, step is not None)
+    name = "python" if step is None else ("lanes" if lanes else "loop")
+    return Outcome(setup, status, errors, wall, step is not None, name)
