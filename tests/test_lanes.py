@@ -1,0 +1,129 @@
+"""The lanes engine (trials side by side in SIMD lanes) gives the compiled loop's outcomes, bit for bit."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+import solvers
+from ckik_qp import LoopSettings, Target, forward_and_jacobian
+from ckik_qp.compiled.jit import HAVE_NUMBA
+from ckik_qp.compiled.lanes import CAP
+from ckik_qp.ik.batch import BatchResult, solve_batch
+
+from .problems import ROBOTS, near_limit_pairs, random_configurations, random_pairs_half_at_limit
+
+pytestmark = pytest.mark.skipif(not HAVE_NUMBA, reason="the lanes engine is compiled code")
+
+FIELDS = (
+    "converged",
+    "iterations",
+    "configuration",
+    "position_error",
+    "orientation_error",
+    "divergence",
+    "limit_violations",
+    "max_limit_violation",
+    "reflections",
+)
+
+SPECS = [
+    "crmrc",
+    "drm",
+    {"name": "crmrc", "scaling": False, "damping": 0.0},
+    {"name": "drm", "damping": 0.0},
+    {"name": "drm", "priority": "always", "damping": 1e-3},
+]
+
+
+def _bits(a: np.ndarray) -> np.ndarray:
+    a = np.ascontiguousarray(a)
+    return a.view(np.uint8) if a.dtype.kind == "f" else a
+
+
+def assert_same_bits(loop: BatchResult, lanes: BatchResult) -> None:
+    """Every per-trial outcome of the two runs is the same, floats compared by their bytes."""
+    assert loop.engine == "loop" and lanes.engine == "lanes"
+    for name in FIELDS:
+        np.testing.assert_array_equal(_bits(getattr(loop, name)), _bits(getattr(lanes, name)), err_msg=name)
+    assert loop.failure == lanes.failure
+    assert loop.status == lanes.status
+
+
+def run_both(spec, robot, starts, targets, settings) -> tuple[BatchResult, BatchResult]:
+    make = lambda: solvers.create(spec)  # noqa: E731
+    loop = solve_batch(robot, make, starts, targets, settings, engine="loop")
+    lanes = solve_batch(robot, make, starts, targets, settings, engine="lanes")
+    return loop, lanes
+
+
+def uniform_pairs(robot, count: int, seed: int) -> tuple[np.ndarray, list[Target]]:
+    starts = random_configurations(robot, count, seed)
+    goals = random_configurations(robot, count, seed + 1)
+    return starts, [Target.from_configuration(robot, g) for g in goals]
+
+
+@pytest.mark.parametrize("spec", SPECS)
+def test_uniform_pairs_more_than_one_lanes_array(spec):
+    robot = ROBOTS["paper"]
+    # Uniform pairs (which mostly run to the last iteration) mixed with near-limit pairs (which mostly
+    # converge, after different numbers of iterations): lanes end at different times and are refilled.
+    starts, targets = uniform_pairs(robot, CAP + 37, seed=11)
+    s2, t2 = near_limit_pairs(robot, CAP + 19, seed=12)
+    order = np.random.default_rng(13).permutation(len(starts) + len(s2))
+    starts = np.vstack([starts, s2])[order]
+    targets = [(targets + t2)[i] for i in order]
+    loop, lanes = run_both(spec, robot, starts, targets, LoopSettings(max_iterations=600))
+    assert_same_bits(loop, lanes)
+    assert 0 < lanes.converged.sum() < len(starts)
+
+
+@pytest.mark.parametrize("boundary", ["limit", "reflect"])
+@pytest.mark.parametrize("spec", SPECS)
+def test_near_limit_pairs_and_theta_boundary(spec, boundary):
+    robot = ROBOTS["paper"]
+    starts, targets = near_limit_pairs(robot, 60, seed=21)
+    s2, t2 = random_pairs_half_at_limit(robot, 60, seed=22)
+    starts = np.vstack([starts, s2])
+    targets = targets + t2
+    starts[::3, 2] = 0.0  # straight first segments: a vanishing delta column, reflections
+    settings = LoopSettings(max_iterations=800, theta_boundary=boundary)
+    loop, lanes = run_both(spec, robot, starts, targets, settings)
+    assert_same_bits(loop, lanes)
+    assert lanes.limit_violations.sum() > 0 or spec != "crmrc"
+    if boundary == "reflect":
+        assert lanes.reflections.sum() > 0
+
+
+def test_stall_constant_twist_and_rotations_near_pi():
+    robot = ROBOTS["paper"]
+    starts = random_configurations(robot, 40, seed=31)
+    targets = []
+    for i, q in enumerate(starts):
+        kin = forward_and_jacobian(robot, q)
+        axis = np.array([math.cos(i), math.sin(i), 0.3])
+        axis /= np.linalg.norm(axis)
+        angle = math.pi - 1e-3 * (i % 5)  # log(R_t R^T) on its branch near pi
+        K = np.array([[0, -axis[2], axis[1]], [axis[2], 0, -axis[0]], [-axis[1], axis[0], 0]])
+        rot = np.eye(3) + math.sin(angle) * K + (1 - math.cos(angle)) * K @ K
+        targets.append(Target(kin.position + 5.0, rot @ kin.rotation))
+    for spec in ("crmrc", "drm"):
+        for settings in (
+            LoopSettings(max_iterations=300, stall_iterations=5, stall_step=1e-3),
+            LoopSettings(max_iterations=300, twist="constant"),
+        ):
+            loop, lanes = run_both(spec, robot, starts, targets, settings)
+            assert_same_bits(loop, lanes)
+
+
+def test_unsupported_runs_go_to_the_compiled_loop():
+    robot = ROBOTS["three_segment"]
+    starts, targets = uniform_pairs(robot, 4, seed=41)
+    res = solve_batch(robot, lambda: solvers.create("drm"), starts, targets, LoopSettings(max_iterations=50))
+    assert res.engine == "loop"
+    res = solve_batch(
+        ROBOTS["paper"], lambda: solvers.create("hqp"), *uniform_pairs(ROBOTS["paper"], 2, 42), LoopSettings(max_iterations=5)
+    )
+    assert res.engine == "loop"
