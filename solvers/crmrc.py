@@ -20,8 +20,8 @@ import numpy as np
 
 from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit
-from ckik_qp.compiled.workspace import workspace_size
 from ckik_qp.compiled.lanes import CAP, ix
+from ckik_qp.compiled.workspace import workspace_size
 from ckik_qp.ik import lanes as ln
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy

@@ -124,6 +124,9 @@ def test_unsupported_runs_go_to_the_compiled_loop():
     res = solve_batch(robot, lambda: solvers.create("drm"), starts, targets, LoopSettings(max_iterations=50))
     assert res.engine == "loop"
     res = solve_batch(
-        ROBOTS["paper"], lambda: solvers.create("hqp"), *uniform_pairs(ROBOTS["paper"], 2, 42), LoopSettings(max_iterations=5)
+        ROBOTS["paper"],
+        lambda: solvers.create("hqp"),
+        *uniform_pairs(ROBOTS["paper"], 2, 42),
+        LoopSettings(max_iterations=5),
     )
     assert res.engine == "loop"

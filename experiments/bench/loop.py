@@ -14,7 +14,7 @@ import statistics
 import time
 import tracemalloc
 from collections.abc import Callable
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 
 import numpy as np
 
@@ -52,6 +52,14 @@ class BatchRow:
     compiled: bool
     #: Peak memory Python's allocators (numpy's included) held during one more call, MiB (``tracemalloc``).
     peak_mb: float
+    #: The driver that ran (:attr:`ckik_qp.ik.batch.BatchResult.engine`): ``"loop"`` (the compiled loop),
+    #: ``"lanes"`` (trials in SIMD lanes) or ``"python"``.
+    engine: str = "loop"
+
+    @property
+    def label(self) -> str:
+        """The row's name in tables and figures: the strategy, ``-lanes`` appended for the lanes engine."""
+        return f"{self.strategy}-lanes" if self.engine == "lanes" else self.strategy
 
 
 # ----------------------------------------------------------------- the baseline
@@ -232,21 +240,30 @@ def random_pairs(robot: Robot, count: int, seed: int) -> tuple[FloatArray, list[
 
 
 def batch_throughput(
-    spec: str | dict[str, object], robot: Robot, batch: int, max_iterations: int = 1000, repeats: int = 3, seed: int = 0
+    spec: str | dict[str, object],
+    robot: Robot,
+    batch: int,
+    max_iterations: int = 1000,
+    repeats: int = 3,
+    seed: int = 0,
+    engine: str = "auto",
 ) -> BatchRow:
-    """Median per-trial-iteration time of :func:`ckik_qp.ik.batch.solve_batch`."""
+    """Median per-trial-iteration time of :func:`ckik_qp.ik.batch.solve_batch` (``engine`` as there)."""
     starts, targets = random_pairs(robot, batch, seed)
     s = LoopSettings(max_iterations=max_iterations)
     build = {k: v for k, v in spec.items() if k != "label"} if isinstance(spec, dict) else spec
-    solve_batch(robot, lambda: solvers.create(build), starts[:2], targets[:2], s)  # compile/load outside timing
-    runs = [solve_batch(robot, lambda: solvers.create(build), starts, targets, s) for _ in range(max(repeats, 1))]
+    solve_batch(robot, lambda: solvers.create(build), starts[:2], targets[:2], s, engine=engine)  # compile/load
+    runs = [
+        solve_batch(robot, lambda: solvers.create(build), starts, targets, s, engine=engine)
+        for _ in range(max(repeats, 1))
+    ]
     per = [r.time_per_trial_iteration_us for r in runs]
     res = runs[-1]
     del runs
     label = spec if isinstance(spec, str) else str(spec.get("label") or spec.get("name"))
     tracemalloc.start()
     try:  # an untimed call: tracing allocations slows the Python driver, not the compiled loop
-        solve_batch(robot, lambda: solvers.create(build), starts, targets, s)
+        solve_batch(robot, lambda: solvers.create(build), starts, targets, s, engine=engine)
         peak = tracemalloc.get_traced_memory()[1]
     finally:
         tracemalloc.stop()
@@ -259,6 +276,7 @@ def batch_throughput(
         int(res.iterations.sum()),
         res.compiled,
         peak / 2**20,
+        res.engine,
     )
 
 
@@ -306,19 +324,43 @@ def latency_table(rows: list[LatencyRow]) -> str:
     )
 
 
-def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 1000) -> list[BatchRow]:
-    """Batched per-trial-iteration time for each strategy and batch size (paper robot)."""
-    return [
-        batch_throughput(name, paper(), b, max_iterations=max_iterations, repeats=1 if b >= 1000 else 3)
-        for name in strategies
-        for b in sizes
-    ]
+def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 1000, rounds: int = 3) -> list[BatchRow]:
+    """Batched per-trial-iteration time for each strategy and batch size (paper robot), for both engines.
+
+    Each strategy runs in the compiled loop and, when it has a lane kernel, in the lanes
+    engine: ``rounds`` interleaved rounds (loop, lanes, loop, lanes, ...; one repeat each
+    at batch 1000 and above, three below), and each row holds the median of its engine's
+    rounds, so that a change of the machine's load hits both alike.
+    """
+    rows = []
+    for name in strategies:
+        for b in sizes:
+            per: dict[str, list[BatchRow]] = {"loop": [], "lanes": []}
+            for _ in range(max(rounds, 1)):
+                for engine in per:
+                    per[engine].append(
+                        batch_throughput(
+                            name,
+                            paper(),
+                            b,
+                            max_iterations=max_iterations,
+                            repeats=1 if b >= 1000 else 3,
+                            engine=engine,
+                        )
+                    )
+            for engine, runs in per.items():
+                if engine == "lanes" and runs[0].engine != "lanes":
+                    continue  # no lane kernel: the loop ran again
+                times = [r.us_per_trial_iteration for r in runs]
+                rows.append(replace(runs[0], us_per_trial_iteration=statistics.median(times)))
+    return rows
 
 
 def scaling_rows(strategies: list[str], segments: list[int], batch: int, max_iterations: int = 500) -> list[BatchRow]:
-    """Batched per-trial-iteration time versus the number of segments."""
+    """Batched per-trial-iteration time versus the number of segments (the compiled loop: the lanes
+    engine supports one segment count only, :data:`ckik_qp.ik.lanes.SEGMENTS`)."""
     return [
-        batch_throughput(name, chain_robot(k), batch, max_iterations=max_iterations, repeats=1)
+        batch_throughput(name, chain_robot(k), batch, max_iterations=max_iterations, repeats=1, engine="loop")
         for name in strategies
         for k in segments
     ]
@@ -329,8 +371,8 @@ def pivot_table(rows: list[BatchRow], column: str) -> str:
     from experiments.reports.tables import markdown_table
 
     keys = sorted({getattr(r, column) for r in rows})
-    names = list(dict.fromkeys(r.strategy for r in rows))
-    cell = {(r.strategy, getattr(r, column)): r for r in rows}
+    names = list(dict.fromkeys(r.label for r in rows))
+    cell = {(r.label, getattr(r, column)): r for r in rows}
     body = []
     for name in names:
         line = [name]
@@ -347,8 +389,8 @@ def memory_table(rows: list[BatchRow]) -> str:
     from experiments.reports.tables import markdown_table
 
     keys = sorted({r.batch for r in rows})
-    names = list(dict.fromkeys(r.strategy for r in rows))
-    cell = {(r.strategy, r.batch): r for r in rows}
+    names = list(dict.fromkeys(r.label for r in rows))
+    cell = {(r.label, r.batch): r for r in rows}
     body = [[n] + [f"{cell[n, k].peak_mb:.3g}" if (n, k) in cell else "-" for k in keys] for n in names]
     return markdown_table(["strategy"] + [f"batch {k}" for k in keys], body, ["l"] + ["r"] * len(keys))
 

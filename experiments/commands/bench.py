@@ -9,8 +9,9 @@ Sections (``--section``, repeatable; default all):
 * ``reproduce``: the compute time of ``ckik reproduce`` after imports;
 * ``backends``: the HQP strategy per QP backend (:mod:`experiments.bench.qp`;
   ``--backend``, ``--casefile``, ``--max-iterations``, ``--regularization`` apply);
-* ``batch``: batched lockstep engine, microseconds per trial-iteration at several
-  batch sizes (``--batch``);
+* ``batch``: batched engines, microseconds per trial-iteration at several
+  batch sizes (``--batch``): the compiled loop and, for strategies with a lane
+  kernel, the lanes engine (rows ``NAME-lanes``), interleaved in the same run;
 * ``scaling``: the same at batch 1000 versus the number of segments (1, 2, 3, 5);
 * ``control``: :class:`ckik_qp.Controller` stepping from Python against the compiled
   loop on the same iterations (:mod:`experiments.bench.control`), and the one-shot
@@ -149,7 +150,10 @@ def run(args: argparse.Namespace) -> int:
         its = 1000 if args.max_iterations is None else args.max_iterations
         brows = batch_rows(names, sizes, max_iterations=its)
         out["batch"] = [asdict(b) for b in brows]
-        title = f"Batched engine, us per trial-iteration (paper robot, uniform pairs, <= {its} iterations)"
+        title = (
+            f"Batched engines, us per trial-iteration (paper robot, uniform pairs, <= {its} iterations; "
+            "NAME-lanes: the lanes engine, median of 3 rounds interleaved with the compiled loop)"
+        )
         text += [f"## {title}", pivot_table(brows, "batch"), "Peak memory of solve_batch, MiB:", memory_table(brows)]
         if args.figure is not None:
             from experiments.plots.bench import batch_figure

@@ -22,8 +22,8 @@ from experiments.plots.style import drawable, line_style, marker_style, new_figu
 def _lines(rows: Sequence[BatchRow], x: str, y: str) -> dict[str, tuple[list[float], list[float]]]:
     """Per strategy, the ``(x, y)`` points of ``rows`` sorted by ``x``."""
     out: dict[str, tuple[list[float], list[float]]] = {}
-    for label in ordered(sorted({r.strategy for r in rows})):
-        pts = sorted((float(getattr(r, x)), float(getattr(r, y))) for r in rows if r.strategy == label)
+    for label in ordered(sorted({r.label for r in rows})):
+        pts = sorted((float(getattr(r, x)), float(getattr(r, y))) for r in rows if r.label == label)
         out[label] = ([p[0] for p in pts], [p[1] for p in pts])
     return out
 
