@@ -17,6 +17,7 @@ from ckik_qp.compiled.cache import cache_dir
 from ckik_qp.compiled.jit import HAVE_NUMBA, jit
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.engine import LOOP, kernels_of
+from ckik_qp.ik.lanes import LANES
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -74,6 +75,10 @@ def test_kernels_of_lists_the_loop_once_and_each_compiled_step() -> None:
     names = [k.name for k in kernels]
     assert names[0] == LOOP.name and len(names) == len(set(names))
     steps = {s.compiled_step().kernel.name for s in strategies if s.compiled_step() is not None}
+    steps_with_lanes = [s.compiled_step() for s in strategies]
+    lanes = {c.lanes.name for c in steps_with_lanes if c is not None and c.lanes is not None}
+    if lanes:  # strategies with a lane kernel bring it and the lanes engine
+        steps |= lanes | {LANES.name}
     assert set(names[1:]) == steps
     assert all(isinstance(k, pc.Compilable) and pc.importable(k) for k in kernels)
     assert kernels_of([solvers.create({"name": "hqp", "backend": "osqp"})]) == []  # the Python loop only
