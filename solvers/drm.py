@@ -25,14 +25,14 @@ from typing import Any
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit, jit_inline
 from ckik_qp.compiled.lanes import CAP, ix
 from ckik_qp.compiled.workspace import workspace_size
 from ckik_qp.ik import lanes as ln
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
 from ckik_qp.linalg.kernels import damped_solve_masked, prioritized_masked, uniform_scale_kernel
-from ckik_qp.linalg.lanes import damped6_lanes
+from ckik_qp.linalg.lanes import damped6_lanes, prioritized6_lanes
 from ckik_qp.validation import FloatArray
 
 PRIORITY_MODES = ("reduced", "always")
@@ -127,6 +127,105 @@ def drm_step(
 
 #: Workspace of the scalar step a lane falls back to.
 _LANE_WS = workspace_size(ln.N)
+#: Rows of the array of the lanes in DRM's later passes: J, v, w, q, free flags, Jw P, qd, failure flag.
+_TJ0 = 0
+_TV0 = _TJ0 + 6 * ln.N
+_TW0 = _TV0 + 3
+_TQ0 = _TW0 + 3
+_TF0 = _TQ0 + ln.N
+_TM0 = _TF0 + ln.N
+_TOUT0 = _TM0 + 3 * ln.N
+_TFAIL = _TOUT0 + ln.N
+_TROWS = _TFAIL + 1
+
+
+@jit_inline
+def _later_passes(
+    S: FloatArray,
+    H: Any,
+    T: FloatArray,
+    lane: Any,
+    m: int,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    damping: float,
+    scaling: bool,
+    redo: int,
+) -> None:
+    """DRM's passes after the first for the ``m`` lanes gathered into ``T`` (lane ``j`` is ``S``'s lane ``lane[j]``).
+
+    Each pass is :func:`drm_velocity`'s loop body: no free variable left gives 0 (scale 1);
+    else eq. (10) (:func:`~ckik_qp.linalg.lanes.prioritized6_lanes`, vectorised, as fewer than six
+    variables are free), eq. (12), and the limit test, lane by lane. A lane whose pass drops
+    nothing is written back to ``S`` and leaves ``T`` (swap-remove); a lane whose factorisation
+    failed is marked in row ``redo`` of ``S`` (it runs :func:`drm_velocity` itself afterwards).
+    Inlined into :func:`drm_lanes`, so compiled with its ``error_model="numpy"``: a division by
+    zero in a lane whose factorisation failed gives a NaN that is never used, not an exception.
+    """
+    o = np.empty(ln.N)
+    while m > 0:
+        j = 0
+        while j < m:  # no free variable left: qd = 0, scale 1
+            k = 0
+            for c in range(ln.N):
+                if T[ix(_TF0 + c, j)] != 0.0:
+                    k += 1
+            if k > 0:
+                j += 1
+                continue
+            l = lane[j]
+            for c in range(ln.N):
+                S[ix(ln.QD0 + c, l)] = 0.0
+                H[c * CAP + l] = True
+            S[ix(ln.SCALE, l)] = 1.0
+            m -= 1
+            _move(T, lane, m, j)
+        if m == 0:
+            return
+        prioritized6_lanes(m, T, _TJ0, _TV0, _TW0, _TF0, _TM0, _TOUT0, _TFAIL, damping)
+        j = 0
+        while j < m:
+            l = lane[j]
+            done = T[ix(_TFAIL, j)] != 0.0
+            if done:
+                S[ix(redo, l)] = 1.0
+            else:
+                for c in range(ln.N):
+                    o[c] = T[ix(_TOUT0 + c, j)]
+                sc = 1.0
+                if scaling:
+                    sc = uniform_scale_kernel(o, qd_max)
+                    for c in range(ln.N):
+                        o[c] *= sc
+                dropped = False
+                for c in range(ln.N):
+                    if T[ix(_TF0 + c, j)] != 0.0:
+                        qn = T[ix(_TQ0 + c, j)] + dt * o[c]
+                        if qn > upper[c] or qn < lower[c]:
+                            T[ix(_TF0 + c, j)] = 0.0
+                            dropped = True
+                if not dropped:
+                    done = True
+                    for c in range(ln.N):
+                        S[ix(ln.QD0 + c, l)] = o[c]
+                        H[c * CAP + l] = T[ix(_TF0 + c, j)] == 0.0
+                    S[ix(ln.SCALE, l)] = sc
+            if done:
+                m -= 1
+                _move(T, lane, m, j)
+            else:
+                j += 1
+
+
+@jit_inline
+def _move(T: FloatArray, lane: Any, src: int, dst: int) -> None:
+    """Move lane ``src`` of ``T`` into lane ``dst``."""
+    if src != dst:
+        for r in range(_TROWS):
+            T[ix(r, dst)] = T[ix(r, src)]
+        lane[dst] = lane[src]
 
 
 @ln.lane_kernel
@@ -145,30 +244,46 @@ def drm_lanes(
     DRM's first pass (every variable free: with ``n = 6`` the plain eq. 11, then eq. 12)
     runs vectorised for every lane (:func:`~ckik_qp.linalg.lanes.damped6_lanes`), with
     the limit test of its update as a select. The lanes where that pass drops a
-    variable (or whose factorisation failed), and every lane with ``priority="always"``,
-    then run :func:`drm_velocity` itself, from the start: the variable-freezing loop stays
-    scalar, lane by lane.
+    variable (about one iteration in seven on uniform pairs) are gathered into a second
+    lanes array and run the later passes there (:func:`_later_passes`: eq. 10 vectorised,
+    the variable-freezing test lane by lane). A lane whose factorisation fails in any pass,
+    and every lane with ``priority="always"``, runs :func:`drm_velocity` itself, from the start.
     """
     damping = params[0]
     scaling = params[1] != 0.0
     always = params[2] != 0.0
     redo = ln.WS0
+    for i in range(ln.N):
+        for l in range(nact):
+            H[i * CAP + l] = False
     if always:
         for l in range(nact):
             S[ix(redo, l)] = 1.0
     else:
         damped6_lanes(nact, S, ln.J0, ln.TW0, ln.QD0, ln.SCALE, redo, damping, qd_max, scaling)
-        lo = (lower[0], lower[1], lower[2], lower[3], lower[4], lower[5])
-        up = (upper[0], upper[1], upper[2], upper[3], upper[4], upper[5])
+        T = np.empty(_TROWS * CAP)
+        lane = np.empty(CAP, np.int64)
+        m = 0
         for l in range(nact):
-            drop = S[ix(redo, l)] != 0.0
+            if S[ix(redo, l)] != 0.0:
+                continue
+            dropped = False
             for i in range(ln.N):
                 qn = S[ix(ln.Q0 + i, l)] + dt * S[ix(ln.QD0 + i, l)]
-                drop = drop | (qn > up[i]) | (qn < lo[i])
-            S[ix(redo, l)] = 1.0 if drop else 0.0
-    for i in range(ln.N):
-        for l in range(nact):
-            H[i * CAP + l] = False
+                out = qn > upper[i] or qn < lower[i]
+                T[ix(_TF0 + i, m)] = 0.0 if out else 1.0
+                dropped = dropped or out
+            if dropped:
+                for r in range(6 * ln.N):
+                    T[ix(_TJ0 + r, m)] = S[ix(ln.J0 + r, l)]
+                for r in range(3):
+                    T[ix(_TV0 + r, m)] = S[ix(ln.TW0 + r, l)]
+                    T[ix(_TW0 + r, m)] = S[ix(ln.TW0 + 3 + r, l)]
+                for r in range(ln.N):
+                    T[ix(_TQ0 + r, m)] = S[ix(ln.Q0 + r, l)]
+                lane[m] = l
+                m += 1
+        _later_passes(S, H, T, lane, m, lower, upper, qd_max, dt, damping, scaling, redo)
     q = np.empty(ln.N)
     J = np.empty((6, ln.N))
     v = np.empty(3)

@@ -293,3 +293,228 @@ def _scale_one(s: float, qd: float, qd_max: float) -> float:
     a = abs(qd)
     r = qd_max / a
     return r if (a > 0.0 and r < s) else s
+
+
+@jit_inline
+def _chol3(a00: float, a10: float, a11: float, a20: float, a21: float, a22: float, ref: float) -> tuple:
+    """:func:`~ckik_qp.linalg.kernels._cholesky` of a 3 x 3 matrix (lower triangle): ``(ok, l00, .., l22)``."""
+    sc = ref
+    sc = max(sc, a00)
+    sc = max(sc, a11)
+    sc = max(sc, a22)
+    tiny = PINV_RCOND * sc
+    d = a00
+    ok = d > tiny
+    l00 = math.sqrt(d)
+    l10 = a10 / l00
+    l20 = a20 / l00
+    d = a11
+    d -= l10 * l10
+    ok = ok and d > tiny
+    l11 = math.sqrt(d)
+    s = a21
+    s -= l20 * l10
+    l21 = s / l11
+    d = a22
+    d -= l20 * l20
+    d -= l21 * l21
+    ok = ok and d > tiny
+    l22 = math.sqrt(d)
+    return ok, l00, l10, l11, l20, l21, l22
+
+
+@jit_inline
+def _chol3_solve(
+    l00: float, l10: float, l11: float, l20: float, l21: float, l22: float, b0: float, b1: float, b2: float
+) -> tuple[float, float, float]:
+    """:func:`~ckik_qp.linalg.kernels._cholesky_solve` for ``m = 3``."""
+    s = b0
+    y0 = s / l00
+    s = b1
+    s -= l10 * y0
+    y1 = s / l11
+    s = b2
+    s -= l20 * y0
+    s -= l21 * y1
+    y2 = s / l22
+    s = y2
+    o2 = s / l22
+    s = y1
+    s -= l21 * o2
+    o1 = s / l11
+    s = y0
+    s -= l10 * o1
+    s -= l20 * o2
+    o0 = s / l00
+    return o0, o1, o2
+
+
+@jit_inline
+def prioritized6_lanes(
+    nact: int, T: FloatArray, j0: int, v0: int, w0: int, f0: int, m0: int, out0: int, fail_row: int, damping: float
+) -> None:
+    """Eq. (10) of :func:`~ckik_qp.linalg.kernels.prioritized_masked` on lanes, for ``n = 6`` (vectorised).
+
+    Row ``f0 + c`` holds 1.0 where column ``c`` is free, else 0.0; ``j0``, ``v0`` (``v``),
+    ``w0`` (``w``) and ``out0`` as in :func:`damped6_lanes`; rows ``m0 .. m0 + 17`` are
+    scratch (``Jw P``). The skipped columns and entries of the scalar kernel are selects
+    here (never a product added as 0, which could turn a ``-0`` sum into ``+0``).
+    ``fail_row`` receives 1.0 where one of the Cholesky factorisations failed (the scalar
+    kernel would have taken its ``eigh`` branch): that lane's ``qd`` is meaningless.
+    """
+    for l in range(nact):
+        # Jv_F Jv_F^T + lambda I (A[3 i + k] += J[i, c] J[k, c] over the free columns).
+        a00 = 0.0
+        a10 = 0.0
+        a11 = 0.0
+        a20 = 0.0
+        a21 = 0.0
+        a22 = 0.0
+        for c in range(M6):
+            f = T[ix(f0 + c, l)] != 0.0
+            k0 = T[ix(j0 + c, l)]
+            k1 = T[ix(j0 + 6 + c, l)]
+            k2 = T[ix(j0 + 12 + c, l)]
+            a00 = a00 + k0 * k0 if f else a00
+            a10 = a10 + k1 * k0 if f else a10
+            a11 = a11 + k1 * k1 if f else a11
+            a20 = a20 + k2 * k0 if f else a20
+            a21 = a21 + k2 * k1 if f else a21
+            a22 = a22 + k2 * k2 if f else a22
+        a00 += damping
+        a11 += damping
+        a22 += damping
+        ok, l00, l10, l11, l20, l21, l22 = _chol3(a00, a10, a11, a20, a21, a22, 0.0)
+        # Ainv column by column (spd_inverse): i00 = Ainv[0, 0], ...
+        i00, i10, i20 = _chol3_solve(l00, l10, l11, l20, l21, l22, 1.0, 0.0, 0.0)
+        i01, i11, i21 = _chol3_solve(l00, l10, l11, l20, l21, l22, 0.0, 1.0, 0.0)
+        i02, i12, i22 = _chol3_solve(l00, l10, l11, l20, l21, l22, 0.0, 0.0, 1.0)
+        vv0 = T[ix(v0, l)]
+        vv1 = T[ix(v0 + 1, l)]
+        vv2 = T[ix(v0 + 2, l)]
+        # Jv^dagger column by column (Jv_pinv[3c + k]) and q1 = Jv^dagger v, in registers.
+        p00, p01, p02, q10 = _pinv_col(T, j0, f0, 0, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
+        p10, p11, p12, q11 = _pinv_col(T, j0, f0, 1, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
+        p20, p21, p22, q12 = _pinv_col(T, j0, f0, 2, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
+        p30, p31, p32, q13 = _pinv_col(T, j0, f0, 3, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
+        p40, p41, p42, q14 = _pinv_col(T, j0, f0, 4, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
+        p50, p51, p52, q15 = _pinv_col(T, j0, f0, 5, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
+        pa = (p00, p10, p20, p30, p40, p50)
+        pb = (p01, p11, p21, p31, p41, p51)
+        pc = (p02, p12, p22, p32, p42, p52)
+        q1 = (q10, q11, q12, q13, q14, q15)
+        # res = w - Jw q1 (every column), ref = |Jw_F|_F^2.
+        res0 = _residual(T, j0, w0, 0, l, q1)
+        res1 = _residual(T, j0, w0, 1, l, q1)
+        res2 = _residual(T, j0, w0, 2, l, q1)
+        ref = 0.0
+        for c in range(M6):
+            f = T[ix(f0 + c, l)] != 0.0
+            for r in range(3):
+                x = T[ix(j0 + 6 * (3 + r) + c, l)]
+                ref = ref + x * x if f else ref
+        # M = Jw P on the free columns (0 on the others), rows m0 + 6 r + c.
+        for c in range(M6):
+            fc = T[ix(f0 + c, l)] != 0.0
+            jc0 = T[ix(j0 + c, l)]
+            jc1 = T[ix(j0 + 6 + c, l)]
+            jc2 = T[ix(j0 + 12 + c, l)]
+            s0 = T[ix(j0 + 18 + c, l)]
+            s1 = T[ix(j0 + 24 + c, l)]
+            s2 = T[ix(j0 + 30 + c, l)]
+            for j in range(M6):
+                fj = T[ix(f0 + j, l)] != 0.0
+                pj = pa[j] * jc0 + pb[j] * jc1 + pc[j] * jc2
+                s0 = s0 - T[ix(j0 + 18 + j, l)] * pj if fj else s0
+                s1 = s1 - T[ix(j0 + 24 + j, l)] * pj if fj else s1
+                s2 = s2 - T[ix(j0 + 30 + j, l)] * pj if fj else s2
+            T[ix(m0 + c, l)] = s0 if fc else 0.0
+            T[ix(m0 + 6 + c, l)] = s1 if fc else 0.0
+            T[ix(m0 + 12 + c, l)] = s2 if fc else 0.0
+        # damped_solve_flat(M, n, free, res, damping, q2, ref).
+        b00 = 0.0
+        b10 = 0.0
+        b11 = 0.0
+        b20 = 0.0
+        b21 = 0.0
+        b22 = 0.0
+        for c in range(M6):
+            fc = T[ix(f0 + c, l)] != 0.0
+            x0 = T[ix(m0 + c, l)]
+            x1 = T[ix(m0 + 6 + c, l)]
+            x2 = T[ix(m0 + 12 + c, l)]
+            u0 = fc and x0 != 0.0
+            u1 = fc and x1 != 0.0
+            u2 = fc and x2 != 0.0
+            b00 = b00 + x0 * x0 if u0 else b00
+            b10 = b10 + x1 * x0 if u1 else b10
+            b11 = b11 + x1 * x1 if u1 else b11
+            b20 = b20 + x2 * x0 if u2 else b20
+            b21 = b21 + x2 * x1 if u2 else b21
+            b22 = b22 + x2 * x2 if u2 else b22
+        b00 += damping
+        b11 += damping
+        b22 += damping
+        ok2, n00, n10, n11, n20, n21, n22 = _chol3(b00, b10, b11, b20, b21, b22, ref)
+        y0, y1, y2 = _chol3_solve(n00, n10, n11, n20, n21, n22, res0, res1, res2)
+        for c in range(M6):
+            fc = T[ix(f0 + c, l)] != 0.0
+            s = 0.0
+            s += T[ix(m0 + c, l)] * y0
+            s += T[ix(m0 + 6 + c, l)] * y1
+            s += T[ix(m0 + 12 + c, l)] * y2
+            q2 = s if fc else 0.0
+            T[ix(out0 + c, l)] = q1[c] + q2
+        T[ix(fail_row, l)] = 0.0 if (ok and ok2) else 1.0
+
+
+@jit_inline
+def _residual(T: FloatArray, j0: int, w0: int, r: int, l: int, q1: tuple) -> float:
+    """``w[r] - sum_c Jw[r, c] q1[c]``, every column, in order."""
+    s = T[ix(w0 + r, l)]
+    for c in range(M6):
+        s -= T[ix(j0 + 6 * (3 + r) + c, l)] * q1[c]
+    return s
+
+
+@jit_inline
+def _pinv_col(
+    T: FloatArray,
+    j0: int,
+    f0: int,
+    c: int,
+    l: int,
+    i00: float,
+    i10: float,
+    i20: float,
+    i01: float,
+    i11: float,
+    i21: float,
+    i02: float,
+    i12: float,
+    i22: float,
+    v0: float,
+    v1: float,
+    v2: float,
+) -> tuple[float, float, float, float]:
+    """Column ``c`` of ``Jv^dagger`` (``Jv_pinv[3c + k]``, 0 for a fixed column) and ``q1[c]``."""
+    f = T[ix(f0 + c, l)] != 0.0
+    k0 = T[ix(j0 + c, l)]
+    k1 = T[ix(j0 + 6 + c, l)]
+    k2 = T[ix(j0 + 12 + c, l)]
+    s = 0.0
+    s += k0 * i00
+    s += k1 * i10
+    s += k2 * i20
+    p0 = s if f else 0.0
+    s = 0.0
+    s += k0 * i01
+    s += k1 * i11
+    s += k2 * i21
+    p1 = s if f else 0.0
+    s = 0.0
+    s += k0 * i02
+    s += k1 * i12
+    s += k2 * i22
+    p2 = s if f else 0.0
+    return p0, p1, p2, p0 * v0 + p1 * v1 + p2 * v2
