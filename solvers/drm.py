@@ -32,7 +32,7 @@ from ckik_qp.ik import lanes as ln
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
 from ckik_qp.linalg.kernels import damped_solve_masked, prioritized_masked, uniform_scale_kernel
-from ckik_qp.linalg.lanes import damped6_lanes, prioritized6_lanes
+from ckik_qp.linalg.lanes import P_F0, P_FAIL, P_J0, P_OUT0, P_ROWS, P_V0, P_W0, damped6_lanes, prioritized6_lanes
 from ckik_qp.validation import FloatArray
 
 PRIORITY_MODES = ("reduced", "always")
@@ -127,16 +127,15 @@ def drm_step(
 
 #: Workspace of the scalar step a lane falls back to.
 _LANE_WS = workspace_size(ln.N)
-#: Rows of the array of the lanes in DRM's later passes: J, v, w, q, free flags, Jw P, qd, failure flag.
-_TJ0 = 0
-_TV0 = _TJ0 + 6 * ln.N
-_TW0 = _TV0 + 3
-_TQ0 = _TW0 + 3
-_TF0 = _TQ0 + ln.N
-_TM0 = _TF0 + ln.N
-_TOUT0 = _TM0 + 3 * ln.N
-_TFAIL = _TOUT0 + ln.N
-_TROWS = _TFAIL + 1
+#: Rows of the array of the lanes in DRM's later passes: those of eq. (10) on lanes, then ``q``.
+_TJ0 = P_J0
+_TV0 = P_V0
+_TW0 = P_W0
+_TF0 = P_F0
+_TOUT0 = P_OUT0
+_TFAIL = P_FAIL
+_TQ0 = P_ROWS
+_TROWS = _TQ0 + ln.N
 
 
 @jit_inline
@@ -184,7 +183,7 @@ def _later_passes(
             _move(T, lane, m, j)
         if m == 0:
             return
-        prioritized6_lanes(m, T, _TJ0, _TV0, _TW0, _TF0, _TM0, _TOUT0, _TFAIL, damping)
+        prioritized6_lanes(m, T, damping)
         j = 0
         while j < m:
             l = lane[j]

@@ -21,8 +21,10 @@ from __future__ import annotations
 
 import math
 
-from ckik_qp.compiled.jit import jit_inline
-from ckik_qp.compiled.lanes import ix
+import numpy as np
+
+from ckik_qp.compiled.jit import jit_inline, njit
+from ckik_qp.compiled.lanes import CAP, ix
 from ckik_qp.linalg.kernels import PINV_RCOND
 from ckik_qp.validation import FloatArray
 
@@ -349,172 +351,585 @@ def _chol3_solve(
     return o0, o1, o2
 
 
-@jit_inline
-def prioritized6_lanes(
-    nact: int, T: FloatArray, j0: int, v0: int, w0: int, f0: int, m0: int, out0: int, fail_row: int, damping: float
-) -> None:
+#: Rows of the lanes array of :func:`prioritized6_lanes`: ``J`` (``6 i + c``), ``v``, ``w``, the free
+#: flags (1.0 free, 0.0 fixed), ``qd`` and the failure flag.
+P_J0 = 0
+P_V0 = 36
+P_W0 = 39
+P_F0 = 42
+P_OUT0 = 48
+P_FAIL = 54
+P_ROWS = 55
+
+
+def _prioritized6_lanes(nact: int, T: FloatArray, damping: float) -> None:
     """Eq. (10) of :func:`~ckik_qp.linalg.kernels.prioritized_masked` on lanes, for ``n = 6`` (vectorised).
 
-    Row ``f0 + c`` holds 1.0 where column ``c`` is free, else 0.0; ``j0``, ``v0`` (``v``),
-    ``w0`` (``w``) and ``out0`` as in :func:`damped6_lanes`; rows ``m0 .. m0 + 17`` are
-    scratch (``Jw P``). The skipped columns and entries of the scalar kernel are selects
-    here (never a product added as 0, which could turn a ``-0`` sum into ``+0``).
-    ``fail_row`` receives 1.0 where one of the Cholesky factorisations failed (the scalar
-    kernel would have taken its ``eigh`` branch): that lane's ``qd`` is meaningless.
+    ``T`` is a lanes array with the rows ``P_*`` above. The skipped columns and entries of
+    the scalar kernel are selects here (never a product added as 0, which could turn a
+    ``-0`` sum into ``+0``). Row :data:`P_FAIL` receives 1.0 where one of the Cholesky
+    factorisations failed (the scalar kernel would have taken its ``eigh`` branch): that
+    lane's ``qd`` is meaningless.
+
+    The body is written out term by term, in the order of the scalar kernel, with literal
+    row numbers: no loop inside the loop over the lanes (LLVM does not unroll the 6 x 6
+    nests, and the lane loop must be the innermost to vectorise) and no inlined helper with
+    array indexing (numba retypes its caller at every inlined call: minutes for a body this
+    size). It is compiled on its own, with ``error_model="numpy"``.
     """
     for l in range(nact):
-        # Jv_F Jv_F^T + lambda I (A[3 i + k] += J[i, c] J[k, c] over the free columns).
+        f0 = T[np.uint64(42 * CAP + l)] != 0.0
+        f1 = T[np.uint64(43 * CAP + l)] != 0.0
+        f2 = T[np.uint64(44 * CAP + l)] != 0.0
+        f3 = T[np.uint64(45 * CAP + l)] != 0.0
+        f4 = T[np.uint64(46 * CAP + l)] != 0.0
+        f5 = T[np.uint64(47 * CAP + l)] != 0.0
+        # Jv_F Jv_F^T + lambda I (A[3 i + k] += J[i, c] J[k, c] over the free columns, lower triangle).
         a00 = 0.0
         a10 = 0.0
         a11 = 0.0
         a20 = 0.0
         a21 = 0.0
         a22 = 0.0
-        for c in range(M6):
-            f = T[ix(f0 + c, l)] != 0.0
-            k0 = T[ix(j0 + c, l)]
-            k1 = T[ix(j0 + 6 + c, l)]
-            k2 = T[ix(j0 + 12 + c, l)]
-            a00 = a00 + k0 * k0 if f else a00
-            a10 = a10 + k1 * k0 if f else a10
-            a11 = a11 + k1 * k1 if f else a11
-            a20 = a20 + k2 * k0 if f else a20
-            a21 = a21 + k2 * k1 if f else a21
-            a22 = a22 + k2 * k2 if f else a22
+        x0 = T[np.uint64(0 * CAP + l)]
+        x1 = T[np.uint64(6 * CAP + l)]
+        x2 = T[np.uint64(12 * CAP + l)]
+        a00 = a00 + x0 * x0 if f0 else a00
+        a10 = a10 + x1 * x0 if f0 else a10
+        a11 = a11 + x1 * x1 if f0 else a11
+        a20 = a20 + x2 * x0 if f0 else a20
+        a21 = a21 + x2 * x1 if f0 else a21
+        a22 = a22 + x2 * x2 if f0 else a22
+        x0 = T[np.uint64(1 * CAP + l)]
+        x1 = T[np.uint64(7 * CAP + l)]
+        x2 = T[np.uint64(13 * CAP + l)]
+        a00 = a00 + x0 * x0 if f1 else a00
+        a10 = a10 + x1 * x0 if f1 else a10
+        a11 = a11 + x1 * x1 if f1 else a11
+        a20 = a20 + x2 * x0 if f1 else a20
+        a21 = a21 + x2 * x1 if f1 else a21
+        a22 = a22 + x2 * x2 if f1 else a22
+        x0 = T[np.uint64(2 * CAP + l)]
+        x1 = T[np.uint64(8 * CAP + l)]
+        x2 = T[np.uint64(14 * CAP + l)]
+        a00 = a00 + x0 * x0 if f2 else a00
+        a10 = a10 + x1 * x0 if f2 else a10
+        a11 = a11 + x1 * x1 if f2 else a11
+        a20 = a20 + x2 * x0 if f2 else a20
+        a21 = a21 + x2 * x1 if f2 else a21
+        a22 = a22 + x2 * x2 if f2 else a22
+        x0 = T[np.uint64(3 * CAP + l)]
+        x1 = T[np.uint64(9 * CAP + l)]
+        x2 = T[np.uint64(15 * CAP + l)]
+        a00 = a00 + x0 * x0 if f3 else a00
+        a10 = a10 + x1 * x0 if f3 else a10
+        a11 = a11 + x1 * x1 if f3 else a11
+        a20 = a20 + x2 * x0 if f3 else a20
+        a21 = a21 + x2 * x1 if f3 else a21
+        a22 = a22 + x2 * x2 if f3 else a22
+        x0 = T[np.uint64(4 * CAP + l)]
+        x1 = T[np.uint64(10 * CAP + l)]
+        x2 = T[np.uint64(16 * CAP + l)]
+        a00 = a00 + x0 * x0 if f4 else a00
+        a10 = a10 + x1 * x0 if f4 else a10
+        a11 = a11 + x1 * x1 if f4 else a11
+        a20 = a20 + x2 * x0 if f4 else a20
+        a21 = a21 + x2 * x1 if f4 else a21
+        a22 = a22 + x2 * x2 if f4 else a22
+        x0 = T[np.uint64(5 * CAP + l)]
+        x1 = T[np.uint64(11 * CAP + l)]
+        x2 = T[np.uint64(17 * CAP + l)]
+        a00 = a00 + x0 * x0 if f5 else a00
+        a10 = a10 + x1 * x0 if f5 else a10
+        a11 = a11 + x1 * x1 if f5 else a11
+        a20 = a20 + x2 * x0 if f5 else a20
+        a21 = a21 + x2 * x1 if f5 else a21
+        a22 = a22 + x2 * x2 if f5 else a22
         a00 += damping
         a11 += damping
         a22 += damping
         ok, l00, l10, l11, l20, l21, l22 = _chol3(a00, a10, a11, a20, a21, a22, 0.0)
-        # Ainv column by column (spd_inverse): i00 = Ainv[0, 0], ...
+        # Ainv column by column (spd_inverse): iRC = Ainv[R, C].
         i00, i10, i20 = _chol3_solve(l00, l10, l11, l20, l21, l22, 1.0, 0.0, 0.0)
         i01, i11, i21 = _chol3_solve(l00, l10, l11, l20, l21, l22, 0.0, 1.0, 0.0)
         i02, i12, i22 = _chol3_solve(l00, l10, l11, l20, l21, l22, 0.0, 0.0, 1.0)
-        vv0 = T[ix(v0, l)]
-        vv1 = T[ix(v0 + 1, l)]
-        vv2 = T[ix(v0 + 2, l)]
-        # Jv^dagger column by column (Jv_pinv[3c + k]) and q1 = Jv^dagger v, in registers.
-        p00, p01, p02, q10 = _pinv_col(T, j0, f0, 0, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
-        p10, p11, p12, q11 = _pinv_col(T, j0, f0, 1, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
-        p20, p21, p22, q12 = _pinv_col(T, j0, f0, 2, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
-        p30, p31, p32, q13 = _pinv_col(T, j0, f0, 3, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
-        p40, p41, p42, q14 = _pinv_col(T, j0, f0, 4, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
-        p50, p51, p52, q15 = _pinv_col(T, j0, f0, 5, l, i00, i10, i20, i01, i11, i21, i02, i12, i22, vv0, vv1, vv2)
-        pa = (p00, p10, p20, p30, p40, p50)
-        pb = (p01, p11, p21, p31, p41, p51)
-        pc = (p02, p12, p22, p32, p42, p52)
-        q1 = (q10, q11, q12, q13, q14, q15)
-        # res = w - Jw q1 (every column), ref = |Jw_F|_F^2.
-        res0 = _residual(T, j0, w0, 0, l, q1)
-        res1 = _residual(T, j0, w0, 1, l, q1)
-        res2 = _residual(T, j0, w0, 2, l, q1)
+        vv0 = T[np.uint64(36 * CAP + l)]
+        vv1 = T[np.uint64(37 * CAP + l)]
+        vv2 = T[np.uint64(38 * CAP + l)]
+        # Jv^dagger (pCK = Jv_pinv[3 C + K], 0 on a fixed column) and q1 = Jv^dagger v.
+        x0 = T[np.uint64(0 * CAP + l)]
+        x1 = T[np.uint64(6 * CAP + l)]
+        x2 = T[np.uint64(12 * CAP + l)]
+        s = 0.0
+        s += x0 * i00
+        s += x1 * i10
+        s += x2 * i20
+        p00 = s if f0 else 0.0
+        s = 0.0
+        s += x0 * i01
+        s += x1 * i11
+        s += x2 * i21
+        p01 = s if f0 else 0.0
+        s = 0.0
+        s += x0 * i02
+        s += x1 * i12
+        s += x2 * i22
+        p02 = s if f0 else 0.0
+        q10 = p00 * vv0 + p01 * vv1 + p02 * vv2
+        x0 = T[np.uint64(1 * CAP + l)]
+        x1 = T[np.uint64(7 * CAP + l)]
+        x2 = T[np.uint64(13 * CAP + l)]
+        s = 0.0
+        s += x0 * i00
+        s += x1 * i10
+        s += x2 * i20
+        p10 = s if f1 else 0.0
+        s = 0.0
+        s += x0 * i01
+        s += x1 * i11
+        s += x2 * i21
+        p11 = s if f1 else 0.0
+        s = 0.0
+        s += x0 * i02
+        s += x1 * i12
+        s += x2 * i22
+        p12 = s if f1 else 0.0
+        q11 = p10 * vv0 + p11 * vv1 + p12 * vv2
+        x0 = T[np.uint64(2 * CAP + l)]
+        x1 = T[np.uint64(8 * CAP + l)]
+        x2 = T[np.uint64(14 * CAP + l)]
+        s = 0.0
+        s += x0 * i00
+        s += x1 * i10
+        s += x2 * i20
+        p20 = s if f2 else 0.0
+        s = 0.0
+        s += x0 * i01
+        s += x1 * i11
+        s += x2 * i21
+        p21 = s if f2 else 0.0
+        s = 0.0
+        s += x0 * i02
+        s += x1 * i12
+        s += x2 * i22
+        p22 = s if f2 else 0.0
+        q12 = p20 * vv0 + p21 * vv1 + p22 * vv2
+        x0 = T[np.uint64(3 * CAP + l)]
+        x1 = T[np.uint64(9 * CAP + l)]
+        x2 = T[np.uint64(15 * CAP + l)]
+        s = 0.0
+        s += x0 * i00
+        s += x1 * i10
+        s += x2 * i20
+        p30 = s if f3 else 0.0
+        s = 0.0
+        s += x0 * i01
+        s += x1 * i11
+        s += x2 * i21
+        p31 = s if f3 else 0.0
+        s = 0.0
+        s += x0 * i02
+        s += x1 * i12
+        s += x2 * i22
+        p32 = s if f3 else 0.0
+        q13 = p30 * vv0 + p31 * vv1 + p32 * vv2
+        x0 = T[np.uint64(4 * CAP + l)]
+        x1 = T[np.uint64(10 * CAP + l)]
+        x2 = T[np.uint64(16 * CAP + l)]
+        s = 0.0
+        s += x0 * i00
+        s += x1 * i10
+        s += x2 * i20
+        p40 = s if f4 else 0.0
+        s = 0.0
+        s += x0 * i01
+        s += x1 * i11
+        s += x2 * i21
+        p41 = s if f4 else 0.0
+        s = 0.0
+        s += x0 * i02
+        s += x1 * i12
+        s += x2 * i22
+        p42 = s if f4 else 0.0
+        q14 = p40 * vv0 + p41 * vv1 + p42 * vv2
+        x0 = T[np.uint64(5 * CAP + l)]
+        x1 = T[np.uint64(11 * CAP + l)]
+        x2 = T[np.uint64(17 * CAP + l)]
+        s = 0.0
+        s += x0 * i00
+        s += x1 * i10
+        s += x2 * i20
+        p50 = s if f5 else 0.0
+        s = 0.0
+        s += x0 * i01
+        s += x1 * i11
+        s += x2 * i21
+        p51 = s if f5 else 0.0
+        s = 0.0
+        s += x0 * i02
+        s += x1 * i12
+        s += x2 * i22
+        p52 = s if f5 else 0.0
+        q15 = p50 * vv0 + p51 * vv1 + p52 * vv2
+        # res = w - Jw q1 (every column); ref = |Jw_F|_F^2.
+        s = T[np.uint64(39 * CAP + l)]
+        s -= T[np.uint64(18 * CAP + l)] * q10
+        s -= T[np.uint64(19 * CAP + l)] * q11
+        s -= T[np.uint64(20 * CAP + l)] * q12
+        s -= T[np.uint64(21 * CAP + l)] * q13
+        s -= T[np.uint64(22 * CAP + l)] * q14
+        s -= T[np.uint64(23 * CAP + l)] * q15
+        res0 = s
+        s = T[np.uint64(40 * CAP + l)]
+        s -= T[np.uint64(24 * CAP + l)] * q10
+        s -= T[np.uint64(25 * CAP + l)] * q11
+        s -= T[np.uint64(26 * CAP + l)] * q12
+        s -= T[np.uint64(27 * CAP + l)] * q13
+        s -= T[np.uint64(28 * CAP + l)] * q14
+        s -= T[np.uint64(29 * CAP + l)] * q15
+        res1 = s
+        s = T[np.uint64(41 * CAP + l)]
+        s -= T[np.uint64(30 * CAP + l)] * q10
+        s -= T[np.uint64(31 * CAP + l)] * q11
+        s -= T[np.uint64(32 * CAP + l)] * q12
+        s -= T[np.uint64(33 * CAP + l)] * q13
+        s -= T[np.uint64(34 * CAP + l)] * q14
+        s -= T[np.uint64(35 * CAP + l)] * q15
+        res2 = s
         ref = 0.0
-        for c in range(M6):
-            f = T[ix(f0 + c, l)] != 0.0
-            for r in range(3):
-                x = T[ix(j0 + 6 * (3 + r) + c, l)]
-                ref = ref + x * x if f else ref
-        # M = Jw P on the free columns (0 on the others), rows m0 + 6 r + c.
-        for c in range(M6):
-            fc = T[ix(f0 + c, l)] != 0.0
-            jc0 = T[ix(j0 + c, l)]
-            jc1 = T[ix(j0 + 6 + c, l)]
-            jc2 = T[ix(j0 + 12 + c, l)]
-            s0 = T[ix(j0 + 18 + c, l)]
-            s1 = T[ix(j0 + 24 + c, l)]
-            s2 = T[ix(j0 + 30 + c, l)]
-            for j in range(M6):
-                fj = T[ix(f0 + j, l)] != 0.0
-                pj = pa[j] * jc0 + pb[j] * jc1 + pc[j] * jc2
-                s0 = s0 - T[ix(j0 + 18 + j, l)] * pj if fj else s0
-                s1 = s1 - T[ix(j0 + 24 + j, l)] * pj if fj else s1
-                s2 = s2 - T[ix(j0 + 30 + j, l)] * pj if fj else s2
-            T[ix(m0 + c, l)] = s0 if fc else 0.0
-            T[ix(m0 + 6 + c, l)] = s1 if fc else 0.0
-            T[ix(m0 + 12 + c, l)] = s2 if fc else 0.0
-        # damped_solve_flat(M, n, free, res, damping, q2, ref).
+        x = T[np.uint64(18 * CAP + l)]
+        ref = ref + x * x if f0 else ref
+        x = T[np.uint64(24 * CAP + l)]
+        ref = ref + x * x if f0 else ref
+        x = T[np.uint64(30 * CAP + l)]
+        ref = ref + x * x if f0 else ref
+        x = T[np.uint64(19 * CAP + l)]
+        ref = ref + x * x if f1 else ref
+        x = T[np.uint64(25 * CAP + l)]
+        ref = ref + x * x if f1 else ref
+        x = T[np.uint64(31 * CAP + l)]
+        ref = ref + x * x if f1 else ref
+        x = T[np.uint64(20 * CAP + l)]
+        ref = ref + x * x if f2 else ref
+        x = T[np.uint64(26 * CAP + l)]
+        ref = ref + x * x if f2 else ref
+        x = T[np.uint64(32 * CAP + l)]
+        ref = ref + x * x if f2 else ref
+        x = T[np.uint64(21 * CAP + l)]
+        ref = ref + x * x if f3 else ref
+        x = T[np.uint64(27 * CAP + l)]
+        ref = ref + x * x if f3 else ref
+        x = T[np.uint64(33 * CAP + l)]
+        ref = ref + x * x if f3 else ref
+        x = T[np.uint64(22 * CAP + l)]
+        ref = ref + x * x if f4 else ref
+        x = T[np.uint64(28 * CAP + l)]
+        ref = ref + x * x if f4 else ref
+        x = T[np.uint64(34 * CAP + l)]
+        ref = ref + x * x if f4 else ref
+        x = T[np.uint64(23 * CAP + l)]
+        ref = ref + x * x if f5 else ref
+        x = T[np.uint64(29 * CAP + l)]
+        ref = ref + x * x if f5 else ref
+        x = T[np.uint64(35 * CAP + l)]
+        ref = ref + x * x if f5 else ref
+        # M = Jw P on the free columns (mRC, 0 on a fixed column): Jw[:, c] - sum_{j free} Jw[:, j] P[j].
+        x0 = T[np.uint64(0 * CAP + l)]
+        x1 = T[np.uint64(6 * CAP + l)]
+        x2 = T[np.uint64(12 * CAP + l)]
+        s0 = T[np.uint64(18 * CAP + l)]
+        s1 = T[np.uint64(24 * CAP + l)]
+        s2 = T[np.uint64(30 * CAP + l)]
+        p = p00 * x0 + p01 * x1 + p02 * x2
+        s0 = s0 - T[np.uint64(18 * CAP + l)] * p if f0 else s0
+        s1 = s1 - T[np.uint64(24 * CAP + l)] * p if f0 else s1
+        s2 = s2 - T[np.uint64(30 * CAP + l)] * p if f0 else s2
+        p = p10 * x0 + p11 * x1 + p12 * x2
+        s0 = s0 - T[np.uint64(19 * CAP + l)] * p if f1 else s0
+        s1 = s1 - T[np.uint64(25 * CAP + l)] * p if f1 else s1
+        s2 = s2 - T[np.uint64(31 * CAP + l)] * p if f1 else s2
+        p = p20 * x0 + p21 * x1 + p22 * x2
+        s0 = s0 - T[np.uint64(20 * CAP + l)] * p if f2 else s0
+        s1 = s1 - T[np.uint64(26 * CAP + l)] * p if f2 else s1
+        s2 = s2 - T[np.uint64(32 * CAP + l)] * p if f2 else s2
+        p = p30 * x0 + p31 * x1 + p32 * x2
+        s0 = s0 - T[np.uint64(21 * CAP + l)] * p if f3 else s0
+        s1 = s1 - T[np.uint64(27 * CAP + l)] * p if f3 else s1
+        s2 = s2 - T[np.uint64(33 * CAP + l)] * p if f3 else s2
+        p = p40 * x0 + p41 * x1 + p42 * x2
+        s0 = s0 - T[np.uint64(22 * CAP + l)] * p if f4 else s0
+        s1 = s1 - T[np.uint64(28 * CAP + l)] * p if f4 else s1
+        s2 = s2 - T[np.uint64(34 * CAP + l)] * p if f4 else s2
+        p = p50 * x0 + p51 * x1 + p52 * x2
+        s0 = s0 - T[np.uint64(23 * CAP + l)] * p if f5 else s0
+        s1 = s1 - T[np.uint64(29 * CAP + l)] * p if f5 else s1
+        s2 = s2 - T[np.uint64(35 * CAP + l)] * p if f5 else s2
+        m00 = s0 if f0 else 0.0
+        m10 = s1 if f0 else 0.0
+        m20 = s2 if f0 else 0.0
+        x0 = T[np.uint64(1 * CAP + l)]
+        x1 = T[np.uint64(7 * CAP + l)]
+        x2 = T[np.uint64(13 * CAP + l)]
+        s0 = T[np.uint64(19 * CAP + l)]
+        s1 = T[np.uint64(25 * CAP + l)]
+        s2 = T[np.uint64(31 * CAP + l)]
+        p = p00 * x0 + p01 * x1 + p02 * x2
+        s0 = s0 - T[np.uint64(18 * CAP + l)] * p if f0 else s0
+        s1 = s1 - T[np.uint64(24 * CAP + l)] * p if f0 else s1
+        s2 = s2 - T[np.uint64(30 * CAP + l)] * p if f0 else s2
+        p = p10 * x0 + p11 * x1 + p12 * x2
+        s0 = s0 - T[np.uint64(19 * CAP + l)] * p if f1 else s0
+        s1 = s1 - T[np.uint64(25 * CAP + l)] * p if f1 else s1
+        s2 = s2 - T[np.uint64(31 * CAP + l)] * p if f1 else s2
+        p = p20 * x0 + p21 * x1 + p22 * x2
+        s0 = s0 - T[np.uint64(20 * CAP + l)] * p if f2 else s0
+        s1 = s1 - T[np.uint64(26 * CAP + l)] * p if f2 else s1
+        s2 = s2 - T[np.uint64(32 * CAP + l)] * p if f2 else s2
+        p = p30 * x0 + p31 * x1 + p32 * x2
+        s0 = s0 - T[np.uint64(21 * CAP + l)] * p if f3 else s0
+        s1 = s1 - T[np.uint64(27 * CAP + l)] * p if f3 else s1
+        s2 = s2 - T[np.uint64(33 * CAP + l)] * p if f3 else s2
+        p = p40 * x0 + p41 * x1 + p42 * x2
+        s0 = s0 - T[np.uint64(22 * CAP + l)] * p if f4 else s0
+        s1 = s1 - T[np.uint64(28 * CAP + l)] * p if f4 else s1
+        s2 = s2 - T[np.uint64(34 * CAP + l)] * p if f4 else s2
+        p = p50 * x0 + p51 * x1 + p52 * x2
+        s0 = s0 - T[np.uint64(23 * CAP + l)] * p if f5 else s0
+        s1 = s1 - T[np.uint64(29 * CAP + l)] * p if f5 else s1
+        s2 = s2 - T[np.uint64(35 * CAP + l)] * p if f5 else s2
+        m01 = s0 if f1 else 0.0
+        m11 = s1 if f1 else 0.0
+        m21 = s2 if f1 else 0.0
+        x0 = T[np.uint64(2 * CAP + l)]
+        x1 = T[np.uint64(8 * CAP + l)]
+        x2 = T[np.uint64(14 * CAP + l)]
+        s0 = T[np.uint64(20 * CAP + l)]
+        s1 = T[np.uint64(26 * CAP + l)]
+        s2 = T[np.uint64(32 * CAP + l)]
+        p = p00 * x0 + p01 * x1 + p02 * x2
+        s0 = s0 - T[np.uint64(18 * CAP + l)] * p if f0 else s0
+        s1 = s1 - T[np.uint64(24 * CAP + l)] * p if f0 else s1
+        s2 = s2 - T[np.uint64(30 * CAP + l)] * p if f0 else s2
+        p = p10 * x0 + p11 * x1 + p12 * x2
+        s0 = s0 - T[np.uint64(19 * CAP + l)] * p if f1 else s0
+        s1 = s1 - T[np.uint64(25 * CAP + l)] * p if f1 else s1
+        s2 = s2 - T[np.uint64(31 * CAP + l)] * p if f1 else s2
+        p = p20 * x0 + p21 * x1 + p22 * x2
+        s0 = s0 - T[np.uint64(20 * CAP + l)] * p if f2 else s0
+        s1 = s1 - T[np.uint64(26 * CAP + l)] * p if f2 else s1
+        s2 = s2 - T[np.uint64(32 * CAP + l)] * p if f2 else s2
+        p = p30 * x0 + p31 * x1 + p32 * x2
+        s0 = s0 - T[np.uint64(21 * CAP + l)] * p if f3 else s0
+        s1 = s1 - T[np.uint64(27 * CAP + l)] * p if f3 else s1
+        s2 = s2 - T[np.uint64(33 * CAP + l)] * p if f3 else s2
+        p = p40 * x0 + p41 * x1 + p42 * x2
+        s0 = s0 - T[np.uint64(22 * CAP + l)] * p if f4 else s0
+        s1 = s1 - T[np.uint64(28 * CAP + l)] * p if f4 else s1
+        s2 = s2 - T[np.uint64(34 * CAP + l)] * p if f4 else s2
+        p = p50 * x0 + p51 * x1 + p52 * x2
+        s0 = s0 - T[np.uint64(23 * CAP + l)] * p if f5 else s0
+        s1 = s1 - T[np.uint64(29 * CAP + l)] * p if f5 else s1
+        s2 = s2 - T[np.uint64(35 * CAP + l)] * p if f5 else s2
+        m02 = s0 if f2 else 0.0
+        m12 = s1 if f2 else 0.0
+        m22 = s2 if f2 else 0.0
+        x0 = T[np.uint64(3 * CAP + l)]
+        x1 = T[np.uint64(9 * CAP + l)]
+        x2 = T[np.uint64(15 * CAP + l)]
+        s0 = T[np.uint64(21 * CAP + l)]
+        s1 = T[np.uint64(27 * CAP + l)]
+        s2 = T[np.uint64(33 * CAP + l)]
+        p = p00 * x0 + p01 * x1 + p02 * x2
+        s0 = s0 - T[np.uint64(18 * CAP + l)] * p if f0 else s0
+        s1 = s1 - T[np.uint64(24 * CAP + l)] * p if f0 else s1
+        s2 = s2 - T[np.uint64(30 * CAP + l)] * p if f0 else s2
+        p = p10 * x0 + p11 * x1 + p12 * x2
+        s0 = s0 - T[np.uint64(19 * CAP + l)] * p if f1 else s0
+        s1 = s1 - T[np.uint64(25 * CAP + l)] * p if f1 else s1
+        s2 = s2 - T[np.uint64(31 * CAP + l)] * p if f1 else s2
+        p = p20 * x0 + p21 * x1 + p22 * x2
+        s0 = s0 - T[np.uint64(20 * CAP + l)] * p if f2 else s0
+        s1 = s1 - T[np.uint64(26 * CAP + l)] * p if f2 else s1
+        s2 = s2 - T[np.uint64(32 * CAP + l)] * p if f2 else s2
+        p = p30 * x0 + p31 * x1 + p32 * x2
+        s0 = s0 - T[np.uint64(21 * CAP + l)] * p if f3 else s0
+        s1 = s1 - T[np.uint64(27 * CAP + l)] * p if f3 else s1
+        s2 = s2 - T[np.uint64(33 * CAP + l)] * p if f3 else s2
+        p = p40 * x0 + p41 * x1 + p42 * x2
+        s0 = s0 - T[np.uint64(22 * CAP + l)] * p if f4 else s0
+        s1 = s1 - T[np.uint64(28 * CAP + l)] * p if f4 else s1
+        s2 = s2 - T[np.uint64(34 * CAP + l)] * p if f4 else s2
+        p = p50 * x0 + p51 * x1 + p52 * x2
+        s0 = s0 - T[np.uint64(23 * CAP + l)] * p if f5 else s0
+        s1 = s1 - T[np.uint64(29 * CAP + l)] * p if f5 else s1
+        s2 = s2 - T[np.uint64(35 * CAP + l)] * p if f5 else s2
+        m03 = s0 if f3 else 0.0
+        m13 = s1 if f3 else 0.0
+        m23 = s2 if f3 else 0.0
+        x0 = T[np.uint64(4 * CAP + l)]
+        x1 = T[np.uint64(10 * CAP + l)]
+        x2 = T[np.uint64(16 * CAP + l)]
+        s0 = T[np.uint64(22 * CAP + l)]
+        s1 = T[np.uint64(28 * CAP + l)]
+        s2 = T[np.uint64(34 * CAP + l)]
+        p = p00 * x0 + p01 * x1 + p02 * x2
+        s0 = s0 - T[np.uint64(18 * CAP + l)] * p if f0 else s0
+        s1 = s1 - T[np.uint64(24 * CAP + l)] * p if f0 else s1
+        s2 = s2 - T[np.uint64(30 * CAP + l)] * p if f0 else s2
+        p = p10 * x0 + p11 * x1 + p12 * x2
+        s0 = s0 - T[np.uint64(19 * CAP + l)] * p if f1 else s0
+        s1 = s1 - T[np.uint64(25 * CAP + l)] * p if f1 else s1
+        s2 = s2 - T[np.uint64(31 * CAP + l)] * p if f1 else s2
+        p = p20 * x0 + p21 * x1 + p22 * x2
+        s0 = s0 - T[np.uint64(20 * CAP + l)] * p if f2 else s0
+        s1 = s1 - T[np.uint64(26 * CAP + l)] * p if f2 else s1
+        s2 = s2 - T[np.uint64(32 * CAP + l)] * p if f2 else s2
+        p = p30 * x0 + p31 * x1 + p32 * x2
+        s0 = s0 - T[np.uint64(21 * CAP + l)] * p if f3 else s0
+        s1 = s1 - T[np.uint64(27 * CAP + l)] * p if f3 else s1
+        s2 = s2 - T[np.uint64(33 * CAP + l)] * p if f3 else s2
+        p = p40 * x0 + p41 * x1 + p42 * x2
+        s0 = s0 - T[np.uint64(22 * CAP + l)] * p if f4 else s0
+        s1 = s1 - T[np.uint64(28 * CAP + l)] * p if f4 else s1
+        s2 = s2 - T[np.uint64(34 * CAP + l)] * p if f4 else s2
+        p = p50 * x0 + p51 * x1 + p52 * x2
+        s0 = s0 - T[np.uint64(23 * CAP + l)] * p if f5 else s0
+        s1 = s1 - T[np.uint64(29 * CAP + l)] * p if f5 else s1
+        s2 = s2 - T[np.uint64(35 * CAP + l)] * p if f5 else s2
+        m04 = s0 if f4 else 0.0
+        m14 = s1 if f4 else 0.0
+        m24 = s2 if f4 else 0.0
+        x0 = T[np.uint64(5 * CAP + l)]
+        x1 = T[np.uint64(11 * CAP + l)]
+        x2 = T[np.uint64(17 * CAP + l)]
+        s0 = T[np.uint64(23 * CAP + l)]
+        s1 = T[np.uint64(29 * CAP + l)]
+        s2 = T[np.uint64(35 * CAP + l)]
+        p = p00 * x0 + p01 * x1 + p02 * x2
+        s0 = s0 - T[np.uint64(18 * CAP + l)] * p if f0 else s0
+        s1 = s1 - T[np.uint64(24 * CAP + l)] * p if f0 else s1
+        s2 = s2 - T[np.uint64(30 * CAP + l)] * p if f0 else s2
+        p = p10 * x0 + p11 * x1 + p12 * x2
+        s0 = s0 - T[np.uint64(19 * CAP + l)] * p if f1 else s0
+        s1 = s1 - T[np.uint64(25 * CAP + l)] * p if f1 else s1
+        s2 = s2 - T[np.uint64(31 * CAP + l)] * p if f1 else s2
+        p = p20 * x0 + p21 * x1 + p22 * x2
+        s0 = s0 - T[np.uint64(20 * CAP + l)] * p if f2 else s0
+        s1 = s1 - T[np.uint64(26 * CAP + l)] * p if f2 else s1
+        s2 = s2 - T[np.uint64(32 * CAP + l)] * p if f2 else s2
+        p = p30 * x0 + p31 * x1 + p32 * x2
+        s0 = s0 - T[np.uint64(21 * CAP + l)] * p if f3 else s0
+        s1 = s1 - T[np.uint64(27 * CAP + l)] * p if f3 else s1
+        s2 = s2 - T[np.uint64(33 * CAP + l)] * p if f3 else s2
+        p = p40 * x0 + p41 * x1 + p42 * x2
+        s0 = s0 - T[np.uint64(22 * CAP + l)] * p if f4 else s0
+        s1 = s1 - T[np.uint64(28 * CAP + l)] * p if f4 else s1
+        s2 = s2 - T[np.uint64(34 * CAP + l)] * p if f4 else s2
+        p = p50 * x0 + p51 * x1 + p52 * x2
+        s0 = s0 - T[np.uint64(23 * CAP + l)] * p if f5 else s0
+        s1 = s1 - T[np.uint64(29 * CAP + l)] * p if f5 else s1
+        s2 = s2 - T[np.uint64(35 * CAP + l)] * p if f5 else s2
+        m05 = s0 if f5 else 0.0
+        m15 = s1 if f5 else 0.0
+        m25 = s2 if f5 else 0.0
+        # damped_solve_flat(M, n, free, res, damping, q2, ref): rows i with M[i, c] = 0 add nothing.
         b00 = 0.0
         b10 = 0.0
         b11 = 0.0
         b20 = 0.0
         b21 = 0.0
         b22 = 0.0
-        for c in range(M6):
-            fc = T[ix(f0 + c, l)] != 0.0
-            x0 = T[ix(m0 + c, l)]
-            x1 = T[ix(m0 + 6 + c, l)]
-            x2 = T[ix(m0 + 12 + c, l)]
-            u0 = fc and x0 != 0.0
-            u1 = fc and x1 != 0.0
-            u2 = fc and x2 != 0.0
-            b00 = b00 + x0 * x0 if u0 else b00
-            b10 = b10 + x1 * x0 if u1 else b10
-            b11 = b11 + x1 * x1 if u1 else b11
-            b20 = b20 + x2 * x0 if u2 else b20
-            b21 = b21 + x2 * x1 if u2 else b21
-            b22 = b22 + x2 * x2 if u2 else b22
+        u0 = f0 and m00 != 0.0
+        u1 = f0 and m10 != 0.0
+        u2 = f0 and m20 != 0.0
+        b00 = b00 + m00 * m00 if u0 else b00
+        b10 = b10 + m10 * m00 if u1 else b10
+        b11 = b11 + m10 * m10 if u1 else b11
+        b20 = b20 + m20 * m00 if u2 else b20
+        b21 = b21 + m20 * m10 if u2 else b21
+        b22 = b22 + m20 * m20 if u2 else b22
+        u0 = f1 and m01 != 0.0
+        u1 = f1 and m11 != 0.0
+        u2 = f1 and m21 != 0.0
+        b00 = b00 + m01 * m01 if u0 else b00
+        b10 = b10 + m11 * m01 if u1 else b10
+        b11 = b11 + m11 * m11 if u1 else b11
+        b20 = b20 + m21 * m01 if u2 else b20
+        b21 = b21 + m21 * m11 if u2 else b21
+        b22 = b22 + m21 * m21 if u2 else b22
+        u0 = f2 and m02 != 0.0
+        u1 = f2 and m12 != 0.0
+        u2 = f2 and m22 != 0.0
+        b00 = b00 + m02 * m02 if u0 else b00
+        b10 = b10 + m12 * m02 if u1 else b10
+        b11 = b11 + m12 * m12 if u1 else b11
+        b20 = b20 + m22 * m02 if u2 else b20
+        b21 = b21 + m22 * m12 if u2 else b21
+        b22 = b22 + m22 * m22 if u2 else b22
+        u0 = f3 and m03 != 0.0
+        u1 = f3 and m13 != 0.0
+        u2 = f3 and m23 != 0.0
+        b00 = b00 + m03 * m03 if u0 else b00
+        b10 = b10 + m13 * m03 if u1 else b10
+        b11 = b11 + m13 * m13 if u1 else b11
+        b20 = b20 + m23 * m03 if u2 else b20
+        b21 = b21 + m23 * m13 if u2 else b21
+        b22 = b22 + m23 * m23 if u2 else b22
+        u0 = f4 and m04 != 0.0
+        u1 = f4 and m14 != 0.0
+        u2 = f4 and m24 != 0.0
+        b00 = b00 + m04 * m04 if u0 else b00
+        b10 = b10 + m14 * m04 if u1 else b10
+        b11 = b11 + m14 * m14 if u1 else b11
+        b20 = b20 + m24 * m04 if u2 else b20
+        b21 = b21 + m24 * m14 if u2 else b21
+        b22 = b22 + m24 * m24 if u2 else b22
+        u0 = f5 and m05 != 0.0
+        u1 = f5 and m15 != 0.0
+        u2 = f5 and m25 != 0.0
+        b00 = b00 + m05 * m05 if u0 else b00
+        b10 = b10 + m15 * m05 if u1 else b10
+        b11 = b11 + m15 * m15 if u1 else b11
+        b20 = b20 + m25 * m05 if u2 else b20
+        b21 = b21 + m25 * m15 if u2 else b21
+        b22 = b22 + m25 * m25 if u2 else b22
         b00 += damping
         b11 += damping
         b22 += damping
         ok2, n00, n10, n11, n20, n21, n22 = _chol3(b00, b10, b11, b20, b21, b22, ref)
         y0, y1, y2 = _chol3_solve(n00, n10, n11, n20, n21, n22, res0, res1, res2)
-        for c in range(M6):
-            fc = T[ix(f0 + c, l)] != 0.0
-            s = 0.0
-            s += T[ix(m0 + c, l)] * y0
-            s += T[ix(m0 + 6 + c, l)] * y1
-            s += T[ix(m0 + 12 + c, l)] * y2
-            q2 = s if fc else 0.0
-            T[ix(out0 + c, l)] = q1[c] + q2
-        T[ix(fail_row, l)] = 0.0 if (ok and ok2) else 1.0
+        s = 0.0
+        s += m00 * y0
+        s += m10 * y1
+        s += m20 * y2
+        T[np.uint64(48 * CAP + l)] = q10 + (s if f0 else 0.0)
+        s = 0.0
+        s += m01 * y0
+        s += m11 * y1
+        s += m21 * y2
+        T[np.uint64(49 * CAP + l)] = q11 + (s if f1 else 0.0)
+        s = 0.0
+        s += m02 * y0
+        s += m12 * y1
+        s += m22 * y2
+        T[np.uint64(50 * CAP + l)] = q12 + (s if f2 else 0.0)
+        s = 0.0
+        s += m03 * y0
+        s += m13 * y1
+        s += m23 * y2
+        T[np.uint64(51 * CAP + l)] = q13 + (s if f3 else 0.0)
+        s = 0.0
+        s += m04 * y0
+        s += m14 * y1
+        s += m24 * y2
+        T[np.uint64(52 * CAP + l)] = q14 + (s if f4 else 0.0)
+        s = 0.0
+        s += m05 * y0
+        s += m15 * y1
+        s += m25 * y2
+        T[np.uint64(53 * CAP + l)] = q15 + (s if f5 else 0.0)
+        T[np.uint64(54 * CAP + l)] = 0.0 if (ok and ok2) else 1.0
 
 
-@jit_inline
-def _residual(T: FloatArray, j0: int, w0: int, r: int, l: int, q1: tuple) -> float:
-    """``w[r] - sum_c Jw[r, c] q1[c]``, every column, in order."""
-    s = T[ix(w0 + r, l)]
-    for c in range(M6):
-        s -= T[ix(j0 + 6 * (3 + r) + c, l)] * q1[c]
-    return s
-
-
-@jit_inline
-def _pinv_col(
-    T: FloatArray,
-    j0: int,
-    f0: int,
-    c: int,
-    l: int,
-    i00: float,
-    i10: float,
-    i20: float,
-    i01: float,
-    i11: float,
-    i21: float,
-    i02: float,
-    i12: float,
-    i22: float,
-    v0: float,
-    v1: float,
-    v2: float,
-) -> tuple[float, float, float, float]:
-    """Column ``c`` of ``Jv^dagger`` (``Jv_pinv[3c + k]``, 0 for a fixed column) and ``q1[c]``."""
-    f = T[ix(f0 + c, l)] != 0.0
-    k0 = T[ix(j0 + c, l)]
-    k1 = T[ix(j0 + 6 + c, l)]
-    k2 = T[ix(j0 + 12 + c, l)]
-    s = 0.0
-    s += k0 * i00
-    s += k1 * i10
-    s += k2 * i20
-    p0 = s if f else 0.0
-    s = 0.0
-    s += k0 * i01
-    s += k1 * i11
-    s += k2 * i21
-    p1 = s if f else 0.0
-    s = 0.0
-    s += k0 * i02
-    s += k1 * i12
-    s += k2 * i22
-    p2 = s if f else 0.0
-    return p0, p1, p2, p0 * v0 + p1 * v1 + p2 * v2
+#: :func:`_prioritized6_lanes`, compiled (called by the lane kernels; not inlined).
+prioritized6_lanes = njit(_prioritized6_lanes, error_model="numpy")
