@@ -26,9 +26,16 @@ def test_batch_and_scaling_sections_write_their_figures_and_memory(tmp_path, cap
     assert all(r["peak_mb"] > 0 for r in rows["batch"]) and all(r["trial_iterations"] <= 3 * 4 for r in rows["batch"])
 
 
-def test_the_memory_of_a_batch_grows_with_its_size():
-    small, large = (batch_throughput("crmrc", chain_robot(2), b, max_iterations=2, repeats=1) for b in (10, 2000))
-    assert large.peak_mb > 5 * small.peak_mb
+@pytest.mark.parametrize("engine", ["loop", "lanes"])
+def test_the_memory_of_a_batch_grows_with_its_size(engine):
+    small, large = (
+        batch_throughput("crmrc", chain_robot(2), b, max_iterations=2, repeats=1, engine=engine) for b in (10, 2000)
+    )
+    assert small.engine == large.engine == engine
+    if engine == "loop":
+        assert large.peak_mb > 5 * small.peak_mb
+    else:  # the lanes arrays (~0.2 MiB) are there for any batch; the trials' own arrays grow as in the loop
+        assert large.peak_mb - small.peak_mb > 0.4
 
 
 @pytest.mark.parametrize(
