@@ -130,3 +130,12 @@ def test_unsupported_runs_go_to_the_compiled_loop():
         LoopSettings(max_iterations=5),
     )
     assert res.engine == "loop"
+
+
+@pytest.mark.parametrize("count", [1, CAP, CAP + 1])
+def test_batch_sizes_at_the_lanes_capacity(count):
+    robot = ROBOTS["paper"]
+    starts, targets = near_limit_pairs(robot, count, seed=51)
+    for spec in ("crmrc", "drm"):
+        loop, lanes = run_both(spec, robot, starts, targets, LoopSettings(max_iterations=400))
+        assert_same_bits(loop, lanes)
