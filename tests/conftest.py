@@ -23,4 +23,4 @@ def pytest_collection_finish(session: pytest.Session) -> None:
     from ckik_qp.compiled.precompile import precompile
     from ckik_qp.ik.engine import kernels_of
 
-    precompile(kernels_of(solvers.REGISTRY.create(n) for n in solvers.available()))
+    precompile(kernels_of((solvers.REGISTRY.create(n) for n in solvers.available()), lanes=True))

@@ -11,7 +11,9 @@ import solvers
 from ckik_qp import LoopSettings, Target, forward_and_jacobian
 from ckik_qp.compiled.jit import HAVE_NUMBA
 from ckik_qp.compiled.lanes import CAP
+from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.batch import BatchResult, solve_batch
+from ckik_qp.ik.engine import LANES_MIN_TRIALS
 
 from .problems import ROBOTS, near_limit_pairs, random_configurations, random_pairs_half_at_limit
 
@@ -28,6 +30,11 @@ FIELDS = (
     "max_limit_violation",
     "reflections",
 )
+
+#: The registered strategies whose compiled step has a lane kernel.
+LANE_STRATEGIES = [
+    n for n in solvers.available() if getattr(solvers.create(n).compiled_step(), "lanes", None) is not None
+]
 
 SPECS = [
     "crmrc",
@@ -139,3 +146,21 @@ def test_batch_sizes_at_the_lanes_capacity(count):
     for spec in ("crmrc", "drm"):
         loop, lanes = run_both(spec, robot, starts, targets, LoopSettings(max_iterations=400))
         assert_same_bits(loop, lanes)
+
+
+def test_auto_takes_the_lanes_engine_from_lanes_min_trials_on():
+    robot = ROBOTS["paper"]
+    starts, targets = uniform_pairs(robot, LANES_MIN_TRIALS, seed=61)
+    settings = LoopSettings(max_iterations=50)
+    for name in LANE_STRATEGIES:
+        make = lambda name=name: solvers.create(name)  # noqa: E731
+        few = solve_batch(robot, make, starts[: LANES_MIN_TRIALS - 1], targets[: LANES_MIN_TRIALS - 1], settings)
+        enough = solve_batch(robot, make, starts, targets, settings)
+        assert (few.engine, enough.engine) == ("loop", "lanes")
+
+
+def test_an_unknown_engine_is_refused_by_name():
+    robot = ROBOTS["paper"]
+    starts, targets = uniform_pairs(robot, 2, seed=62)
+    with pytest.raises(InvalidInput, match=r"engine.*'simd'.*one of auto, loop, lanes"):
+        solve_batch(robot, lambda: solvers.create("drm"), starts, targets, engine="simd")

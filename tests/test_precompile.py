@@ -71,16 +71,16 @@ def test_precompile_rejects_a_bad_worker_count(workers) -> None:
 
 def test_kernels_of_lists_the_loop_once_and_each_compiled_step() -> None:
     strategies = [solvers.create(n) for n in solvers.available()] * 2
-    kernels = kernels_of(strategies)
-    names = [k.name for k in kernels]
-    assert names[0] == LOOP.name and len(names) == len(set(names))
     steps = {s.compiled_step().kernel.name for s in strategies if s.compiled_step() is not None}
-    steps_with_lanes = [s.compiled_step() for s in strategies]
-    lanes = {c.lanes.name for c in steps_with_lanes if c is not None and c.lanes is not None}
-    if lanes:  # strategies with a lane kernel bring it and the lanes engine
-        steps |= lanes | {LANES.name}
-    assert set(names[1:]) == steps
-    assert all(isinstance(k, pc.Compilable) and pc.importable(k) for k in kernels)
+    compiled = [s.compiled_step() for s in strategies]
+    lane_kernels = {c.lanes.name for c in compiled if c is not None and c.lanes is not None}
+    assert lane_kernels  # some registered strategy has a lane kernel, or the second half checks nothing
+    for lanes, expected in ((False, steps), (True, steps | lane_kernels | {LANES.name})):
+        kernels = kernels_of(strategies, lanes=lanes)
+        names = [k.name for k in kernels]
+        assert names[0] == LOOP.name and len(names) == len(set(names))
+        assert set(names[1:]) == expected  # the lanes kernels only when asked for
+        assert all(isinstance(k, pc.Compilable) and pc.importable(k) for k in kernels)
     assert kernels_of([solvers.create({"name": "hqp", "backend": "osqp"})]) == []  # the Python loop only
 
 

@@ -32,7 +32,7 @@ import numpy as np
 from ckik_qp.compiled.jit import HAVE_NUMBA, is_cached, njit
 from ckik_qp.compiled.precompile import Compilable
 from ckik_qp.compiled.workspace import workspace
-from ckik_qp.exceptions import QPError
+from ckik_qp.exceptions import InvalidInput, QPError
 from ckik_qp.ik import rules
 from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_signature
 from ckik_qp.ik.rules import (
@@ -274,12 +274,19 @@ class LoopKernel:
 LOOP = LoopKernel()
 
 
-def kernels_of(strategies: Iterable[Strategy]) -> list[Compilable]:
+def kernels_of(strategies: Iterable[Strategy], *, lanes: bool = False) -> list[Compilable]:
     """The compiled code that runs of ``strategies`` use: the loop and each compiled step.
 
     A strategy without a compiled step runs in the Python loop and adds nothing.
     Hand the list to :func:`ckik_qp.compiled.precompile.precompile` to compile it
     all at once, in parallel, before the first run.
+
+    Args:
+        strategies: The strategies of the runs.
+        lanes: Also the lanes engine and each step's lane kernel, for batches of at
+            least :data:`LANES_MIN_TRIALS` trials (sweeps, benchmarks). They take
+            about twice as long to compile as everything else together, so a
+            command whose runs have one trial each leaves them out.
     """
     kernels: dict[str, Compilable] = {}
     for strategy in strategies:
@@ -287,7 +294,7 @@ def kernels_of(strategies: Iterable[Strategy]) -> list[Compilable]:
         if step is not None:
             kernels.setdefault(LOOP.name, LOOP)
             kernels.setdefault(step.kernel.name, step.kernel)
-            if step.lanes is not None:
+            if lanes and step.lanes is not None:
                 from ckik_qp.ik.lanes import LANES
 
                 kernels.setdefault(LANES.name, LANES)
@@ -445,6 +452,9 @@ class Outcome:
 
 #: Values of ``run_trials(engine=...)``.
 ENGINES = ("auto", "loop", "lanes")
+#: Trials a run needs before ``engine="auto"`` takes the lanes engine. Either engine finishes a run of a
+#: few trials in milliseconds, while compiling the lanes kernels into an empty cache takes tens of seconds.
+LANES_MIN_TRIALS = 8
 
 
 def run_trials(
@@ -480,12 +490,17 @@ def run_trials(
             :data:`~ckik_qp.ik.rules.RAISED` and the others still run (else the
             exception propagates).
         engine: For a compiled step: ``"auto"`` (the lanes engine of :mod:`ckik_qp.ik.lanes`
-            when the step has a lane kernel and the engine supports the run, else the
-            compiled loop), ``"loop"`` (always the compiled loop) or ``"lanes"`` (as
-            ``"auto"``; which one ran is :attr:`Outcome.engine`).
+            when the step has a lane kernel, the engine supports the run and there are at
+            least :data:`LANES_MIN_TRIALS` trials, else the compiled loop), ``"loop"``
+            (always the compiled loop) or ``"lanes"`` (the lanes engine whenever the step
+            has a lane kernel and the engine supports the run). Both engines give the same
+            bits; which one ran is :attr:`Outcome.engine`.
+
+    Raises:
+        InvalidInput: ``engine`` is not one of :data:`ENGINES`.
     """
     if engine not in ENGINES:
-        raise ValueError(f"engine must be one of {ENGINES}, not {engine!r}")
+        raise InvalidInput("engine", engine, f"one of {', '.join(ENGINES)}")
     strategy = first if first is not None else make_strategy()
     step = strategy.compiled_step() if compiled else None
     entries = step.kernel.state_entries(robot.n) if step is not None else 1
@@ -495,7 +510,8 @@ def run_trials(
     def fresh() -> Strategy:
         return made.pop() if made else make_strategy()
 
-    lanes = engine != "loop" and uses_lanes(robot, step, entries, follow=follow, record=record)
+    enough = engine == "lanes" or (engine == "auto" and starts.shape[0] >= LANES_MIN_TRIALS)
+    lanes = enough and uses_lanes(robot, step, entries, follow=follow, record=record)
     run = None
     if step is not None:
         run = lanes_runner(setup, step) if lanes else compiled_runner(setup, step)

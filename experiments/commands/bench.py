@@ -121,7 +121,7 @@ def run(args: argparse.Namespace) -> int:
         require("matplotlib", "plots", "benchmark figures (ckik bench --figure)")
     for b in args.backend or []:
         check_backend(b, "--backend")
-    precompile(kernels_of(solvers.create(n) for n in names))  # compiling is not what the sections time
+    precompile(kernels_of((solvers.create(n) for n in names), lanes=True))  # compiling is not what the sections time
     out: dict[str, Any] = {
         "machine": f"{platform.machine()} {platform.processor() or ''}".strip(),
         "python": platform.python_version(),

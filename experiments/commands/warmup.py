@@ -36,7 +36,7 @@ def run(args: argparse.Namespace) -> int:
 
     names = args.strategy or solvers.REGISTRY.known()
     strategies = [solvers.REGISTRY.create(n, field="--strategy") for n in names]
-    report = precompile(kernels_of(strategies), workers=args.workers)
+    report = precompile(kernels_of(strategies, lanes=True), workers=args.workers)
     if report.compiled:
         print(f"ckik warmup: compiled {len(report.compiled)} kernels in {report.seconds:.1f} s", file=sys.stderr)
     print(

@@ -43,7 +43,7 @@ from urllib.parse import urlsplit
 
 from ckik_qp.compiled.precompile import precompile
 from ckik_qp.exceptions import CkikError, InvalidInput
-from ckik_qp.ik.engine import kernels_of
+from ckik_qp.ik.engine import LANES_MIN_TRIALS, kernels_of
 from ckik_qp.ik.strategy import Strategy
 from experiments.config.sweep import SweepConfig
 from experiments.sweeps.engine import Job, TrialInput, describe_exception, error_row, run_batch
@@ -657,7 +657,9 @@ def run_sweep(
             todo = sum(len(j.trials) for j in jobs)
             skipped = total - todo
             counts = {"rows": 0, "errors": 0}
-            precompile(kernels_of(_strategies(jobs)))  # once here, not in every worker
+            # once here, not in every worker; the lanes kernels only if a batched job is large enough to use them
+            lanes = engine is run_batch and any(len(j.trials) >= LANES_MIN_TRIALS for j in jobs)
+            precompile(kernels_of(_strategies(jobs), lanes=lanes))
             progress = progress_for(config.name, total, skipped, quiet=quiet)
 
             def emit(job: Job, rows: list[TrialRow]) -> None:
