@@ -1,0 +1,463 @@
+"""Radial-priority QP with stall escapes (RPQ): distance first, then orientation, then escape from limit traps.
+
+Designed from the failure taxonomy of ``docs/results.md``: almost every failure of
+every strategy ends with a variable at a limit. On the design pairs (seeds 1-4)
+two kinds dominate with ``theta_boundary: reflect``:
+
+* *orientation trapped on the position manifold*: the position has converged, a
+  bending angle sits at its upper limit, and with it held the remaining variables
+  cannot turn the tip any further (near-limit pairs: every failure of every
+  strategy; uniform pairs: about half of them);
+* *position stuck at a corner*: two bounded variables (``L0`` and ``theta_2``,
+  or both bends) at limits, the position error flat; hierarchical QPs with
+  strict 3-D position priority add a few of their own here, because the
+  position level spends every degree of freedom on the straight-line velocity.
+
+Each iteration solves two bounded least-squares problems in the normalised
+velocity :math:`y = D^{-1} \\dot q`, :math:`D = \\mathrm{diag}(\\dot q_{max})`, over
+the box that keeps the next configuration inside the limits,
+
+.. math:: l = (q_{min} - q) / (\\Delta t\\, \\dot q_{max}), \\qquad u = (q_{max} - q) / (\\Delta t\\, \\dot q_{max})
+
+(with ``velocity_limits="hard"`` also :math:`-1 \\le y \\le 1`; by default the
+velocity limits are met afterwards by the uniform scaling of eq. 12, which never
+starves the orientation level as hard per-joint bounds do, Sweep 4).
+
+**Level 1, the distance.** Only the component of the commanded linear velocity
+``v`` along :math:`\\hat u = v / \\|v\\|` changes the position error
+:math:`\\varepsilon_p` to first order, so level 1 keeps only that row:
+
+.. math:: y_1 = \\arg\\min_{l \\le y \\le u}\\ (\\hat u^T J_v D y - \\|v\\|)^2 + \\rho \\|y\\|^2 .
+
+(When ``v = 0`` it is the full position task :math:`\\|J_v D y - v\\|^2`, as in HQP.)
+:math:`\\varepsilon_p` therefore falls at the commanded rate whenever any
+feasible motion can make it fall, and level 2 gets five degrees of freedom
+instead of three on the paper robot.
+
+**Level 2, orientation, the rest of the position, and escapes.** Within the
+level-1 optimal set (the equality :math:`\\hat u^T J_v D y = \\hat u^T J_v D y_1`),
+
+.. math::
+
+    y = \\arg\\min\\ \\|J_\\omega D y - \\omega\\|^2 + \\beta \\|J_v D y - v\\|^2
+        + \\mu \\sum_{i \\in E} (y_i - c\\, s_i)^2 + \\lambda \\|D y\\|^2,
+
+where ``beta`` weighs the tangential part of the position task against the
+orientation, and the escape set ``E`` (empty in normal operation) holds the
+variables that are pushed off their limits, each toward the inside of its range
+(:math:`s_i = \\pm 1`) at the normalised speed ``c = push`` with weight ``mu``.
+Then :math:`\\dot q = D y`, eq. (12) when ``velocity_limits="scaled"``, and the
+rounding correction of :func:`solvers.hqp._keep_inside`: the loop's clamp never
+acts.
+
+**Stall detection and escape** (per-trial state, instantaneous: it uses only what
+the step sees). A step *stalls* when some bounded variable is on its bound within
+``zone`` of its range of a position limit and the step achieves less than
+``ratio`` of the commanded linear or angular velocity,
+:math:`\\min(v^T J_v \\dot q / \\|v\\|^2,\\ \\omega^T J_\\omega \\dot q / \\|\\omega\\|^2) <` ``ratio``
+(a part commanded 0 counts as achieved). After ``stall_after`` consecutive
+stalled steps the variables then at a limit form ``E`` for the next
+``escape_steps * grow^k`` steps (``k`` escapes so far in this run), which walks
+them into their range while level 1 keeps the distance falling (or still) and
+level 2 keeps the orientation as well as it can. Then normal operation resumes.
+Since level 1 is solved before the escape terms, an escape never gives up any
+position the unescaped step would have made.
+
+**theta = 0.** The strategy is designed for ``theta_boundary: reflect`` (``theta = 0``
+a chart boundary; the step then sees ``-theta_max`` as the lower bending limit).
+That is a loop setting, which a strategy cannot choose: set it in the
+configuration (``settings: {theta_boundary: reflect}``); :attr:`RadialQP.theta_boundary`
+records the setting the strategy is meant for.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any
+
+from ckik_qp import validation as val
+from ckik_qp.compiled.jit import jit
+from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
+from ckik_qp.ik.strategy import Strategy
+from ckik_qp.linalg.kernels import uniform_scale_kernel
+from ckik_qp.qp.activeset import (
+    NON_FINITE,
+    SOLVED,
+    STATUS_TEXT,
+    WORKSPACE_TOO_SMALL,
+    bls_solve,
+    default_max_iterations,
+    workspace_size,
+)
+from ckik_qp.validation import FloatArray
+from solvers.hqp import _keep_inside
+
+VELOCITY_MODES = ("scaled", "hard")
+
+#: Header of the per-trial state: status, stalled-step count, escape steps left, escapes made, level-1 status.
+STATE_HEADER = 5
+#: Step codes in ``state[0]``.
+STEP_OK = 0
+STEP_FALLBACK = 1  #: level 2 not solved: the step is the level-1 solution
+STEP_LEVEL1_FAILED = -1
+STEP_LEVEL2_FAILED = -2
+#: Bound activity tolerance in the normalised velocity.
+ACTIVE_TOLERANCE = 1e-9
+#: Largest exponent of ``grow`` in an escape's length.
+MAX_GROWTH = 20
+
+
+@jit
+def radial_state_size(n: int) -> int:
+    """Per-trial state: the header, the escape directions and the two levels' working sets (``3 n``)."""
+    return STATE_HEADER + 3 * n
+
+
+@jit
+def radial_workspace_size(n: int) -> int:
+    """Float workspace of :func:`radial_step` for ``n`` variables."""
+    k2 = 6 + n
+    return 8 * n + 3 * n + k2 * n + k2 + 3 + (n + 3) + workspace_size(n, 3, k2)
+
+
+@jit
+def _achieved(J: Any, r0: int, c: FloatArray, qd: FloatArray) -> float:
+    """``c^T (J[r0:r0+3] qd) / |c|^2``: the fraction of the commanded ``c`` the step achieves (1 if ``c = 0``)."""
+    c2 = 0.0
+    dot = 0.0
+    for a in range(3):
+        s = 0.0
+        for i in range(qd.shape[0]):
+            s += J[r0 + a, i] * qd[i]
+        dot += c[a] * s
+        c2 += c[a] * c[a]
+    if c2 == 0.0:
+        return 1.0
+    return dot / c2
+
+
+@jit
+def radial_velocity(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+    state: FloatArray,
+    ws: FloatArray,
+    out: FloatArray,
+    held: Any,
+) -> float:
+    """One RPQ step (module docstring); returns the scale of eq. (12) applied (1 with hard velocity limits).
+
+    ``params = (damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``.
+    ``state`` is the ABI state of :func:`radial_state_size` entries; on a failed level the step is NaN and
+    ``state[0]`` negative.
+    """
+    n = q.shape[0]
+    lam = params[0]
+    rho = params[1]
+    beta = params[2]
+    hard = params[3] != 0.0
+    stall_after = params[4]
+    escape_steps = params[5]
+    push = params[6]
+    weight = params[7]
+    ratio = params[8]
+    zone = params[9]
+    grow = params[10]
+    if ws.shape[0] < radial_workspace_size(n):
+        state[0] = STEP_LEVEL1_FAILED
+        state[4] = WORKSPACE_TOO_SMALL
+        for i in range(n):
+            out[i] = math.nan
+            held[i] = False
+        return 1.0
+    esc = state[STATE_HEADER : STATE_HEADER + n]
+    st1 = state[STATE_HEADER + n : STATE_HEADER + 2 * n]
+    st2 = state[STATE_HEADER + 2 * n : STATE_HEADER + 3 * n]
+    o = 0
+    lb = ws[o : o + n]
+    o += n
+    ub = ws[o : o + n]
+    o += n
+    ones = ws[o : o + n]
+    o += n
+    d2 = ws[o : o + n]
+    o += n
+    y1 = ws[o : o + n]
+    o += n
+    y2 = ws[o : o + n]
+    o += n
+    o += 2 * n  # spare
+    M1 = ws[o : o + 3 * n]
+    o += 3 * n
+    escaping = state[2] > 0.0
+    # ----------------------------------------------------------------- the box and the level-1 row(s)
+    for i in range(n):
+        lo = (lower[i] - q[i]) / dt
+        hi = (upper[i] - q[i]) / dt
+        if hard:
+            lo = max(-qd_max[i], lo)
+            hi = min(qd_max[i], hi)
+        lb[i] = lo / qd_max[i]
+        ub[i] = hi / qd_max[i]
+        ones[i] = 1.0
+        d2[i] = qd_max[i] * qd_max[i]
+    nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    k1 = 1 if nv > 0.0 else 3
+    r1 = ws[o : o + 3]
+    o += 3
+    if k1 == 1:
+        for i in range(n):
+            s = 0.0
+            for a in range(3):
+                s += v[a] * J[a, i]
+            M1[i] = s / nv * qd_max[i]
+        r1[0] = nv
+    else:
+        for a in range(3):
+            for i in range(n):
+                M1[a * n + i] = J[a, i] * qd_max[i]
+            r1[a] = v[a]
+    A1 = M1[0 : k1 * n].reshape(k1, n)
+    mult = ws[o : o + n + 3]
+    o += n + 3
+    # level 2 rows: orientation (3), the whole position task (3, when k1 = 1), escapes (n at most)
+    k2 = 3
+    if k1 == 1 and beta > 0.0:
+        k2 += 3
+    if escaping:
+        for i in range(n):
+            if esc[i] != 0.0:
+                k2 += 1
+    M2 = ws[o : o + k2 * n].reshape(k2, n)
+    o += (6 + n) * n
+    r2 = ws[o : o + k2]
+    o += 6 + n
+    b1 = ws[o : o + 3]
+    o += 3
+    rest = ws[o:]
+    # ----------------------------------------------------------------- level 1
+    for i in range(n):
+        y1[i] = 0.0
+    s1, _ = bls_solve(
+        A1, r1[0:k1], rho, ones, M1[0:0].reshape(0, n), r1[0:0], lb, ub, y1, st1, mult, default_max_iterations(n, 0), rest
+    )
+    if s1 != SOLVED:
+        st1[:] = 0.0
+        st2[:] = 0.0
+        state[0] = STEP_LEVEL1_FAILED
+        state[4] = s1
+        for i in range(n):
+            out[i] = math.nan
+            held[i] = False
+        return 1.0
+    for i in range(n):
+        y1[i] = min(max(y1[i], lb[i]), ub[i])
+        y2[i] = y1[i]
+    # ----------------------------------------------------------------- level 2
+    for a in range(3):
+        for i in range(n):
+            M2[a, i] = J[3 + a, i] * qd_max[i]
+        r2[a] = w[a]
+    row = 3
+    if k1 == 1 and beta > 0.0:
+        sb = math.sqrt(beta)
+        for a in range(3):
+            for i in range(n):
+                M2[row + a, i] = sb * J[a, i] * qd_max[i]
+            r2[row + a] = sb * v[a]
+        row += 3
+    if escaping:
+        sw = math.sqrt(weight)
+        for j in range(n):
+            if esc[j] != 0.0:
+                for i in range(n):
+                    M2[row, i] = 0.0
+                M2[row, j] = sw
+                r2[row] = sw * push * esc[j]
+                row += 1
+        state[2] -= 1.0
+    for a in range(k1):
+        s = 0.0
+        for i in range(n):
+            s += A1[a, i] * y1[i]
+        b1[a] = s
+    s2, _ = bls_solve(
+        M2, r2, lam, d2, A1, b1[0:k1], lb, ub, y2, st2, mult, default_max_iterations(n, k1), rest
+    )
+    code = STEP_OK
+    y = y2
+    if s2 == SOLVED:
+        for i in range(n):
+            if not math.isfinite(y2[i]):
+                s2 = NON_FINITE
+    if s2 == SOLVED:
+        for i in range(n):
+            y2[i] = min(max(y2[i], lb[i]), ub[i])
+    elif s2 == WORKSPACE_TOO_SMALL:
+        state[0] = STEP_LEVEL2_FAILED
+        state[4] = s2
+        for i in range(n):
+            out[i] = math.nan
+            held[i] = False
+        return 1.0
+    else:  # iteration limit or non-finite: the level-1 solution
+        code = STEP_FALLBACK
+        y = y1
+        st2[:] = 0.0
+    # ----------------------------------------------------------------- velocity, eq. (12), rounding
+    for i in range(n):
+        out[i] = y[i] * qd_max[i]
+    scale = 1.0
+    if not hard:
+        scale = uniform_scale_kernel(out, qd_max)
+        for i in range(n):
+            out[i] *= scale
+    _keep_inside(q, out, dt, lower, upper)
+    # ----------------------------------------------------------------- held variables and the stall test
+    any_held = False
+    for i in range(n):
+        span = upper[i] - lower[i]
+        held[i] = False
+        esc_dir = 0.0
+        if math.isfinite(span):
+            if y[i] <= lb[i] + ACTIVE_TOLERANCE and q[i] - lower[i] <= zone * span:
+                held[i] = True
+                esc_dir = 1.0
+            elif y[i] >= ub[i] - ACTIVE_TOLERANCE and upper[i] - q[i] <= zone * span:
+                held[i] = True
+                esc_dir = -1.0
+        if held[i]:
+            any_held = True
+        if not escaping:
+            esc[i] = esc_dir  # the candidates of the next escape
+    if state[2] <= 0.0:
+        state[2] = 0.0
+        if escaping:
+            state[1] = 0.0
+        elif any_held and min(_achieved(J, 0, v, out), _achieved(J, 3, w, out)) < ratio:
+            state[1] += 1.0
+            if state[1] >= stall_after:
+                state[1] = 0.0
+                growth = min(state[3], float(MAX_GROWTH))
+                state[2] = max(1.0, math.floor(escape_steps * grow**growth))
+                state[3] += 1.0
+        else:
+            state[1] = 0.0
+    state[0] = code
+    state[4] = 0.0 if code == STEP_OK else s2
+    return scale
+
+
+def step_status(state: FloatArray) -> str:
+    """Status text of a trial's last step from its state: ``"ok"``, ``"level2_fallback"`` or the failed level."""
+    code = int(state[0])
+    if code == STEP_OK:
+        return "ok"
+    if code == STEP_FALLBACK:
+        return "level2_fallback"
+    level = 1 if code == STEP_LEVEL1_FAILED else 2
+    return f"radial: level {level}: {STATUS_TEXT[int(state[4])]}"
+
+
+def _state_entries(n: int) -> int:
+    return int(radial_state_size(n))
+
+
+def _workspace_entries(n: int) -> int:
+    return int(radial_workspace_size(n))
+
+
+@step_kernel(state_size=_state_entries, workspace_size=_workspace_entries, status_text=step_status)
+def radial_step(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+    state: FloatArray,
+    ws: FloatArray,
+    qd: FloatArray,
+    held: Any,
+) -> float:
+    """The compiled step (ABI of :mod:`ckik_qp.ik.compiled_step`); ``params`` as :func:`radial_velocity`."""
+    return radial_velocity(q, J, v, w, lower, upper, qd_max, dt, params, state, ws, qd, held)
+
+
+class RadialQP(Strategy):
+    """Distance over orientation, eq. (12) scaling, escapes from stalls at limits (module docstring).
+
+    Args:
+        damping: ``lambda >= 0``, level-2 weight on ``||qd||^2`` (eq. 11's damping).
+        regularization: ``rho >= 0``, level-1 weight on ``||qd / qd_max||^2``.
+        position_weight: ``beta >= 0``, level-2 weight of the whole position task against the orientation.
+        velocity_limits: ``"scaled"`` (default; eq. 12 after the QPs) or ``"hard"`` (bounds of both QPs).
+        stall_after: Consecutive stalled steps that start an escape (integer >= 1).
+        escape_steps: Length of the first escape in steps (integer >= 1).
+        push: Normalised inward speed ``c`` of an escaping variable, in ``(0, 1]``.
+        escape_weight: ``mu > 0``, the level-2 weight of the escape terms.
+        ratio: A step stalls when it achieves less than this fraction of ``v`` or ``w``, in ``(0, 1)``.
+        zone: A variable counts as at a limit within this fraction of its range, in ``(0, 1)``.
+        grow: Each further escape of a run is ``grow`` times longer, ``>= 1``.
+    """
+
+    name = "radial"
+    summary = "radial-priority QP: distance, then orientation; escapes from stalls at limits (reflect)"
+    #: The loop setting the strategy is designed for (the configuration must set it).
+    theta_boundary = "reflect"
+
+    def __init__(
+        self,
+        *,
+        damping: float = 1e-6,
+        regularization: float = 1e-2,
+        position_weight: float = 1.0,
+        velocity_limits: str = "scaled",
+        stall_after: int = 100,
+        escape_steps: int = 200,
+        push: float = 0.5,
+        escape_weight: float = 100.0,
+        ratio: float = 0.1,
+        zone: float = 1e-3,
+        grow: float = 2.0,
+    ) -> None:
+        super().__init__(damping=damping)
+        self.regularization = val.real("regularization", regularization, minimum=0.0)
+        self.position_weight = val.real("position_weight", position_weight, minimum=0.0)
+        self.velocity_limits = val.choice("velocity_limits", velocity_limits, VELOCITY_MODES)
+        self.stall_after = val.integer("stall_after", stall_after, minimum=1)
+        self.escape_steps = val.integer("escape_steps", escape_steps, minimum=1)
+        self.push = val.real("push", push, minimum=0.0, strict=True, maximum=1.0)
+        self.escape_weight = val.real("escape_weight", escape_weight, minimum=0.0, strict=True)
+        self.ratio = val.real("ratio", ratio, minimum=0.0, strict=True, maximum=1.0)
+        self.zone = val.real("zone", zone, minimum=0.0, strict=True, maximum=1.0)
+        self.grow = val.real("grow", grow, minimum=1.0)
+
+    def compiled_step(self) -> CompiledStep:
+        """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``."""
+        return CompiledStep(
+            radial_step,
+            (
+                self.damping,
+                self.regularization,
+                self.position_weight,
+                float(self.velocity_limits == "hard"),
+                float(self.stall_after),
+                float(self.escape_steps),
+                self.push,
+                self.escape_weight,
+                self.ratio,
+                self.zone,
+                self.grow,
+            ),
+        )
