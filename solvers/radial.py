@@ -170,6 +170,8 @@ def radial_velocity(
     ratio = params[8]
     zone = params[9]
     grow = params[10]
+    near_speed = params[11]
+    beta_escape = params[12]
     if ws.shape[0] < radial_workspace_size(n):
         state[0] = STEP_LEVEL1_FAILED
         state[4] = WORKSPACE_TOO_SMALL
@@ -209,7 +211,7 @@ def radial_velocity(
         ones[i] = 1.0
         d2[i] = qd_max[i] * qd_max[i]
     nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    k1 = 1 if nv > 0.0 else 3
+    k1 = 1 if nv >= near_speed and nv > 0.0 else 3
     r1 = ws[o : o + 3]
     o += 3
     if k1 == 1:
@@ -228,8 +230,9 @@ def radial_velocity(
     mult = ws[o : o + n + 3]
     o += n + 3
     # level 2 rows: orientation (3), the whole position task (3, when k1 = 1), escapes (n at most)
+    beta_now = beta_escape if escaping else beta
     k2 = 3
-    if k1 == 1 and beta > 0.0:
+    if k1 == 1 and beta_now > 0.0:
         k2 += 3
     if escaping:
         for i in range(n):
@@ -266,8 +269,8 @@ def radial_velocity(
             M2[a, i] = J[3 + a, i] * qd_max[i]
         r2[a] = w[a]
     row = 3
-    if k1 == 1 and beta > 0.0:
-        sb = math.sqrt(beta)
+    if k1 == 1 and beta_now > 0.0:
+        sb = math.sqrt(beta_now)
         for a in range(3):
             for i in range(n):
                 M2[row + a, i] = sb * J[a, i] * qd_max[i]
@@ -426,10 +429,12 @@ class RadialQP(Strategy):
         stall_after: int = 100,
         escape_steps: int = 200,
         push: float = 0.5,
-        escape_weight: float = 100.0,
+        escape_weight: float = 1e4,
         ratio: float = 0.1,
         zone: float = 1e-3,
         grow: float = 2.0,
+        near_speed: float = 50.0,
+        escape_position_weight: float = 0.1,
     ) -> None:
         super().__init__(damping=damping)
         self.regularization = val.real("regularization", regularization, minimum=0.0)
@@ -442,6 +447,8 @@ class RadialQP(Strategy):
         self.ratio = val.real("ratio", ratio, minimum=0.0, strict=True, maximum=1.0)
         self.zone = val.real("zone", zone, minimum=0.0, strict=True, maximum=1.0)
         self.grow = val.real("grow", grow, minimum=1.0)
+        self.near_speed = val.real("near_speed", near_speed, minimum=0.0)
+        self.escape_position_weight = val.real("escape_position_weight", escape_position_weight, minimum=0.0)
 
     def compiled_step(self) -> CompiledStep:
         """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``."""
@@ -459,5 +466,7 @@ class RadialQP(Strategy):
                 self.ratio,
                 self.zone,
                 self.grow,
+                self.near_speed,
+                self.escape_position_weight,
             ),
         )
