@@ -79,7 +79,7 @@ from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
-from ckik_qp.linalg.kernels import uniform_scale_kernel
+from ckik_qp.linalg.kernels import _cholesky, _cholesky_solve, uniform_scale_kernel
 from ckik_qp.qp.activeset import (
     NON_FINITE,
     SOLVED,
@@ -117,7 +117,147 @@ def radial_state_size(n: int) -> int:
 def radial_workspace_size(n: int) -> int:
     """Float workspace of :func:`radial_step` for ``n`` variables."""
     k2 = 6 + n
-    return 8 * n + 3 * n + k2 * n + k2 + 3 + (n + 3) + workspace_size(n, 3, k2)
+    return 8 * n + 3 * n + k2 * n + k2 + 3 + (n + 3) + _fast_workspace_size(n) + workspace_size(n, 3, k2)
+
+
+@jit
+def _fast_workspace_size(n: int) -> int:
+    """Workspace of the fast paths :func:`one_row_box_ls` and :func:`interior_eq_ls`."""
+    return 2 * n * n + 10 * n + 12
+
+
+@jit
+def one_row_box_ls(
+    a: FloatArray, r: float, rho: float, lb: FloatArray, ub: FloatArray, y: FloatArray, done: FloatArray
+) -> bool:
+    """Level 1 in closed form: ``y = argmin (a^T y - r)^2 + rho |y|^2`` over ``lb <= y <= ub`` (``lb <= 0 <= ub``).
+
+    With ``s = a^T y - r`` the optimality conditions give ``y_i(s) = clip(-a_i s / rho, lb_i, ub_i)``, and
+    ``s`` is the root of the strictly decreasing, piecewise linear
+    ``g(s) = sum_i a_i y_i(s) - r - s``. For ``r >= 0`` the root is ``<= 0``; walking ``s`` down from 0,
+    variable ``i`` reaches its bound at ``t_i = -rho b_i / a_i`` (``b_i = ub_i`` if ``a_i > 0``, else
+    ``lb_i``), so the breakpoints are visited in decreasing order and on each piece
+    ``s = (sum_sat a_i b_i - r) / (1 + sum_free a_i^2 / rho)``. Returns ``False`` (nothing computed) if
+    ``rho <= 0`` or ``r < 0``: the caller then uses the general solver. ``done`` is ``n`` floats of scratch.
+    """
+    n = a.shape[0]
+    if not (rho > 0.0) or r < 0.0:
+        return False
+    s2 = 0.0
+    for i in range(n):
+        s2 += a[i] * a[i]
+        done[i] = 0.0
+    csat = 0.0
+    s = 0.0
+    while True:
+        s = (csat - r) / (1.0 + s2 / rho)
+        # the next breakpoint among the free variables
+        best = -math.inf
+        bi = -1
+        for i in range(n):
+            if done[i] != 0.0 or a[i] == 0.0:
+                continue
+            b = ub[i] if a[i] > 0.0 else lb[i]
+            if not math.isfinite(b):
+                continue
+            t = -rho * b / a[i]
+            if t > best:
+                best = t
+                bi = i
+        if bi < 0 or s >= best:
+            break
+        done[bi] = 1.0
+        b = ub[bi] if a[bi] > 0.0 else lb[bi]
+        csat += a[bi] * b
+        s2 -= a[bi] * a[bi]
+        if s2 < 0.0:
+            s2 = 0.0
+    for i in range(n):
+        y[i] = min(max(-a[i] * s / rho, lb[i]), ub[i])
+    return True
+
+
+@jit
+def interior_eq_ls(
+    M: FloatArray,
+    r: FloatArray,
+    lam: float,
+    d2: FloatArray,
+    A: FloatArray,
+    b: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    y: FloatArray,
+    ws: FloatArray,
+) -> bool:
+    """Level 2 without bounds, accepted if it lies inside the box: then it is the bounded optimum too.
+
+    ``min |M y - r|^2 + lam sum_i d2_i y_i^2`` s.t. ``A y = b`` (``A``: 1 to 3 rows) by the range-space
+    method: ``H = M^T M + lam D2`` (Cholesky), ``y0 = H^-1 M^T r``, ``Y = H^-1 A^T``,
+    ``(A Y) nu = A y0 - b`` and ``y = y0 - Y nu``. Returns ``False`` when ``H`` or ``A Y`` is not
+    numerically positive definite, or the solution leaves ``[lb, ub]`` (``y`` then undefined).
+    """
+    k, n = M.shape
+    m = A.shape[0]
+    o = 0
+    H = ws[o : o + n * n]
+    o += n * n
+    L = ws[o : o + n * n]
+    o += n * n
+    g = ws[o : o + n]
+    o += n
+    tmp = ws[o : o + n]
+    o += n
+    y0 = ws[o : o + n]
+    o += n
+    Y = ws[o : o + 3 * n]
+    o += 3 * n
+    col = ws[o : o + n]
+    o += n
+    S = ws[o : o + 9]
+    o += 9
+    rhs = ws[o : o + 3]
+    o += 3
+    for i in range(n):
+        for j in range(i, n):
+            h = 0.0
+            for a in range(k):
+                h += M[a, i] * M[a, j]
+            H[n * i + j] = h
+            H[n * j + i] = h
+        H[n * i + i] += lam * d2[i]
+        gi = 0.0
+        for a in range(k):
+            gi += M[a, i] * r[a]
+        g[i] = gi
+    if not _cholesky(H, n, 0.0, L):
+        return False
+    _cholesky_solve(L, n, g, tmp, y0)
+    for c in range(m):
+        for i in range(n):
+            col[i] = A[c, i]
+        _cholesky_solve(L, n, col, tmp, Y[c * n : c * n + n])
+    for c in range(m):
+        for e in range(m):
+            t = 0.0
+            for i in range(n):
+                t += A[c, i] * Y[e * n + i]
+            S[m * c + e] = t
+        t = -b[c]
+        for i in range(n):
+            t += A[c, i] * y0[i]
+        rhs[c] = t
+    if not _cholesky(S, m, 0.0, L):
+        return False
+    _cholesky_solve(L, m, rhs, tmp, col)
+    for i in range(n):
+        t = y0[i]
+        for c in range(m):
+            t -= Y[c * n + i] * col[c]
+        if not (math.isfinite(t) and lb[i] <= t <= ub[i]):
+            return False
+        y[i] = t
+    return True
 
 
 @jit
@@ -244,13 +384,18 @@ def radial_velocity(
     o += 6 + n
     b1 = ws[o : o + 3]
     o += 3
+    fast = ws[o : o + _fast_workspace_size(n)]
+    o += _fast_workspace_size(n)
     rest = ws[o:]
     # ----------------------------------------------------------------- level 1
-    for i in range(n):
-        y1[i] = 0.0
-    s1, _ = bls_solve(
-        A1, r1[0:k1], rho, ones, M1[0:0].reshape(0, n), r1[0:0], lb, ub, y1, st1, mult, default_max_iterations(n, 0), rest
-    )
+    s1 = SOLVED
+    if not (k1 == 1 and one_row_box_ls(M1[0:n], r1[0], rho, lb, ub, y1, fast)):
+        for i in range(n):
+            y1[i] = 0.0
+        s1, _ = bls_solve(
+            A1, r1[0:k1], rho, ones, M1[0:0].reshape(0, n), r1[0:0], lb, ub, y1, st1, mult,
+            default_max_iterations(n, 0), rest
+        )
     if s1 != SOLVED:
         st1[:] = 0.0
         st2[:] = 0.0
@@ -291,9 +436,13 @@ def radial_velocity(
         for i in range(n):
             s += A1[a, i] * y1[i]
         b1[a] = s
-    s2, _ = bls_solve(
-        M2, r2, lam, d2, A1, b1[0:k1], lb, ub, y2, st2, mult, default_max_iterations(n, k1), rest
-    )
+    if interior_eq_ls(M2, r2, lam, d2, A1, b1[0:k1], lb, ub, y2, fast):
+        s2 = SOLVED
+        st2[:] = 0.0
+    else:
+        for i in range(n):
+            y2[i] = y1[i]
+        s2, _ = bls_solve(M2, r2, lam, d2, A1, b1[0:k1], lb, ub, y2, st2, mult, default_max_iterations(n, k1), rest)
     code = STEP_OK
     y = y2
     if s2 == SOLVED:
