@@ -335,7 +335,10 @@ def radial_velocity(
     o += n
     y2 = ws[o : o + n]
     o += n
-    o += 2 * n  # spare
+    lb2 = ws[o : o + n]
+    o += n
+    ub2 = ws[o : o + n]
+    o += n
     M1 = ws[o : o + 3 * n]
     o += 3 * n
     escaping = state[2] > 0.0
@@ -405,8 +408,20 @@ def radial_velocity(
             out[i] = math.nan
             held[i] = False
         return 1.0
+    top = 0.0
     for i in range(n):
         y1[i] = min(max(y1[i], lb[i]), ub[i])
+        top = max(top, abs(y1[i]))
+        lb2[i] = lb[i]
+        ub2[i] = ub[i]
+    if escaping:  # level 2 within the velocity limits, so that eq. (12) does not slow the escape down
+        if top > 1.0:
+            for i in range(n):
+                y1[i] = min(max(y1[i] / top, lb[i]), ub[i])
+        for i in range(n):
+            lb2[i] = max(lb[i], -1.0)
+            ub2[i] = min(ub[i], 1.0)
+    for i in range(n):
         y2[i] = y1[i]
     # ----------------------------------------------------------------- level 2
     for a in range(3):
@@ -436,13 +451,15 @@ def radial_velocity(
         for i in range(n):
             s += A1[a, i] * y1[i]
         b1[a] = s
-    if interior_eq_ls(M2, r2, lam, d2, A1, b1[0:k1], lb, ub, y2, fast):
+    if interior_eq_ls(M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, fast):
         s2 = SOLVED
         st2[:] = 0.0
     else:
         for i in range(n):
             y2[i] = y1[i]
-        s2, _ = bls_solve(M2, r2, lam, d2, A1, b1[0:k1], lb, ub, y2, st2, mult, default_max_iterations(n, k1), rest)
+        s2, _ = bls_solve(
+            M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, st2, mult, default_max_iterations(n, k1), rest
+        )
     code = STEP_OK
     y = y2
     if s2 == SOLVED:
@@ -451,7 +468,7 @@ def radial_velocity(
                 s2 = NON_FINITE
     if s2 == SOLVED:
         for i in range(n):
-            y2[i] = min(max(y2[i], lb[i]), ub[i])
+            y2[i] = min(max(y2[i], lb2[i]), ub2[i])
     elif s2 == WORKSPACE_TOO_SMALL:
         state[0] = STEP_LEVEL2_FAILED
         state[4] = s2
