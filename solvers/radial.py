@@ -311,7 +311,6 @@ def radial_velocity(
     zone = params[9]
     grow = params[10]
     near_speed = params[11]
-    beta_escape = params[12]
     if ws.shape[0] < radial_workspace_size(n):
         state[0] = STEP_LEVEL1_FAILED
         state[4] = WORKSPACE_TOO_SMALL
@@ -373,9 +372,8 @@ def radial_velocity(
     mult = ws[o : o + n + 3]
     o += n + 3
     # level 2 rows: orientation (3), the whole position task (3, when k1 = 1), escapes (n at most)
-    beta_now = beta_escape if escaping else beta
     k2 = 3
-    if k1 == 1 and beta_now > 0.0:
+    if k1 == 1 and beta > 0.0:
         k2 += 3
     if escaping:
         for i in range(n):
@@ -429,8 +427,8 @@ def radial_velocity(
             M2[a, i] = J[3 + a, i] * qd_max[i]
         r2[a] = w[a]
     row = 3
-    if k1 == 1 and beta_now > 0.0:
-        sb = math.sqrt(beta_now)
+    if k1 == 1 and beta > 0.0:
+        sb = math.sqrt(beta)
         for a in range(3):
             for i in range(n):
                 M2[row + a, i] = sb * J[a, i] * qd_max[i]
@@ -590,7 +588,7 @@ class RadialQP(Strategy):
         *,
         damping: float = 1e-6,
         regularization: float = 1e-2,
-        position_weight: float = 1.0,
+        position_weight: float = 1e-4,
         velocity_limits: str = "scaled",
         stall_after: int = 100,
         escape_steps: int = 200,
@@ -600,7 +598,6 @@ class RadialQP(Strategy):
         zone: float = 1e-3,
         grow: float = 2.0,
         near_speed: float = 50.0,
-        escape_position_weight: float = 0.1,
     ) -> None:
         super().__init__(damping=damping)
         self.regularization = val.real("regularization", regularization, minimum=0.0)
@@ -614,7 +611,6 @@ class RadialQP(Strategy):
         self.zone = val.real("zone", zone, minimum=0.0, strict=True, maximum=1.0)
         self.grow = val.real("grow", grow, minimum=1.0)
         self.near_speed = val.real("near_speed", near_speed, minimum=0.0)
-        self.escape_position_weight = val.real("escape_position_weight", escape_position_weight, minimum=0.0)
 
     def compiled_step(self) -> CompiledStep:
         """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``."""
@@ -633,6 +629,5 @@ class RadialQP(Strategy):
                 self.zone,
                 self.grow,
                 self.near_speed,
-                self.escape_position_weight,
             ),
         )
