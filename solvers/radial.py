@@ -311,6 +311,7 @@ def radial_velocity(
     zone = params[9]
     grow = params[10]
     near_speed = params[11]
+    escape_fraction = params[12]
     if ws.shape[0] < radial_workspace_size(n):
         state[0] = STEP_LEVEL1_FAILED
         state[4] = WORKSPACE_TOO_SMALL
@@ -341,6 +342,19 @@ def radial_velocity(
     M1 = ws[o : o + 3 * n]
     o += 3 * n
     escaping = state[2] > 0.0
+    if escaping:  # a variable past the middle of its range is recentred: stop pushing it
+        left = 0
+        for i in range(n):
+            if esc[i] != 0.0:
+                span = upper[i] - lower[i]
+                gone = (q[i] - lower[i]) if esc[i] > 0.0 else (upper[i] - q[i])
+                if gone >= escape_fraction * span:
+                    esc[i] = 0.0
+                else:
+                    left += 1
+        if left == 0:
+            state[2] = 0.0
+            escaping = False
     # ----------------------------------------------------------------- the box and the level-1 row(s)
     for i in range(n):
         lo = (lower[i] - q[i]) / dt
@@ -598,6 +612,7 @@ class RadialQP(Strategy):
         zone: float = 1e-3,
         grow: float = 2.0,
         near_speed: float = 50.0,
+        escape_fraction: float = 0.05,
     ) -> None:
         super().__init__(damping=damping)
         self.regularization = val.real("regularization", regularization, minimum=0.0)
@@ -611,6 +626,7 @@ class RadialQP(Strategy):
         self.zone = val.real("zone", zone, minimum=0.0, strict=True, maximum=1.0)
         self.grow = val.real("grow", grow, minimum=1.0)
         self.near_speed = val.real("near_speed", near_speed, minimum=0.0)
+        self.escape_fraction = val.real("escape_fraction", escape_fraction, minimum=0.0, strict=True, maximum=0.5)
 
     def compiled_step(self) -> CompiledStep:
         """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``."""
@@ -629,5 +645,6 @@ class RadialQP(Strategy):
                 self.zone,
                 self.grow,
                 self.near_speed,
+                self.escape_fraction,
             ),
         )
