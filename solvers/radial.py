@@ -1,73 +1,86 @@
-"""Radial-priority QP with stall escapes (RPQ): distance first, then orientation, then escape from limit traps.
+"""Radial-priority QP with stall escapes: distance first, then orientation; escapes from limit traps.
 
-Designed from the failure taxonomy of ``docs/results.md``: almost every failure of
-every strategy ends with a variable at a limit. On the design pairs (seeds 1-4)
-two kinds dominate with ``theta_boundary: reflect``:
+Designed from the failure taxonomy of ``docs/results.md`` on design pairs only
+(seeds 1-4, scratch/design/): almost every failure of every strategy ends with a
+variable at a limit. With ``theta_boundary: reflect`` three kinds remain:
 
 * *orientation trapped on the position manifold*: the position has converged, a
-  bending angle sits at its upper limit, and with it held the remaining variables
-  cannot turn the tip any further (near-limit pairs: every failure of every
-  strategy; uniform pairs: about half of them);
-* *position stuck at a corner*: two bounded variables (``L0`` and ``theta_2``,
-  or both bends) at limits, the position error flat; hierarchical QPs with
-  strict 3-D position priority add a few of their own here, because the
-  position level spends every degree of freedom on the straight-line velocity.
+  bend sits at its upper limit, and with it held the other variables cannot turn
+  the tip further (every failure of every strategy on the near-limit design pairs,
+  about half of them on uniform pairs);
+* *position stuck at a corner*: two bounded variables (``L0`` and ``theta_2``, or
+  both bends) at limits and the position error flat, a local minimum of the
+  distance over the box;
+* *strict 3-D position priority spends every degree of freedom on the straight
+  line*: hierarchical QPs lose pairs that WLN and DRM converge on, with the
+  orientation starved while the position level saturates.
 
-Each iteration solves two bounded least-squares problems in the normalised
-velocity :math:`y = D^{-1} \\dot q`, :math:`D = \\mathrm{diag}(\\dot q_{max})`, over
-the box that keeps the next configuration inside the limits,
+**The box.** Each iteration solves two bounded least-squares problems in the
+normalised velocity :math:`y = D^{-1} \\dot q`, :math:`D = \\mathrm{diag}(\\dot q_{max})`,
+over the box that keeps the next configuration within the limits,
+:math:`l = (q_{min} - q) / (\\Delta t\\, \\dot q_{max}) \\le y \\le u = (q_{max} - q) / (\\Delta t\\, \\dot q_{max})`
+(with ``velocity_limits="hard"`` also :math:`|y_i| \\le 1`). By default the
+velocity limits are met by the uniform scaling of eq. (12) afterwards, which does
+not starve the orientation as hard per-joint bounds do (Sweep 4).
 
-.. math:: l = (q_{min} - q) / (\\Delta t\\, \\dot q_{max}), \\qquad u = (q_{max} - q) / (\\Delta t\\, \\dot q_{max})
-
-(with ``velocity_limits="hard"`` also :math:`-1 \\le y \\le 1`; by default the
-velocity limits are met afterwards by the uniform scaling of eq. 12, which never
-starves the orientation level as hard per-joint bounds do, Sweep 4).
-
-**Level 1, the distance.** Only the component of the commanded linear velocity
+**Level 1, the distance.** To first order only the component of the commanded
 ``v`` along :math:`\\hat u = v / \\|v\\|` changes the position error
-:math:`\\varepsilon_p` to first order, so level 1 keeps only that row:
+:math:`\\varepsilon_p`, so level 1 keeps that one row:
 
 .. math:: y_1 = \\arg\\min_{l \\le y \\le u}\\ (\\hat u^T J_v D y - \\|v\\|)^2 + \\rho \\|y\\|^2 .
 
-(When ``v = 0`` it is the full position task :math:`\\|J_v D y - v\\|^2`, as in HQP.)
-:math:`\\varepsilon_p` therefore falls at the commanded rate whenever any
-feasible motion can make it fall, and level 2 gets five degrees of freedom
-instead of three on the paper robot.
+It is solved in closed form (:func:`one_row_box_ls`). Near the target, when
+:math:`\\|v\\| <` ``near_speed`` (with the saturated twist of eq. 5,
+:math:`\\|v\\| = \\varepsilon_p / \\Delta t` below ``v_lim``, so 50 mm/s is
+:math:`\\varepsilon_p < 0.05` mm at 1 ms), level 1 is the whole position task
+:math:`\\|J_v D y - v\\|^2` instead, as in HQP: sideways motion changes
+:math:`\\varepsilon_p` by :math:`\\delta^2 / (2 \\varepsilon_p)` per step, which is
+negligible far from the target and not near it. :math:`\\varepsilon_p` falls at the
+commanded rate whenever a feasible motion can make it fall, and level 2 has five
+degrees of freedom instead of three on the paper robot.
 
-**Level 2, orientation, the rest of the position, and escapes.** Within the
-level-1 optimal set (the equality :math:`\\hat u^T J_v D y = \\hat u^T J_v D y_1`),
+**Level 2, orientation and the rest of the position.** Within the level-1 optimal
+set, :math:`A y = A y_1` with :math:`A` the level-1 row(s),
 
 .. math::
 
-    y = \\arg\\min\\ \\|J_\\omega D y - \\omega\\|^2 + \\beta \\|J_v D y - v\\|^2
-        + \\mu \\sum_{i \\in E} (y_i - c\\, s_i)^2 + \\lambda \\|D y\\|^2,
+    y = \\arg\\min_{l \\le y \\le u,\\ A y = A y_1}\\ \\|J_\\omega D y - \\omega\\|^2
+        + \\beta \\|J_v D y - v\\|^2 + \\mu \\sum_{i \\in E} (y_i - c\\, s_i)^2
+        + \\lambda \\|D y\\|^2,
 
-where ``beta`` weighs the tangential part of the position task against the
-orientation, and the escape set ``E`` (empty in normal operation) holds the
-variables that are pushed off their limits, each toward the inside of its range
-(:math:`s_i = \\pm 1`) at the normalised speed ``c = push`` with weight ``mu``.
-Then :math:`\\dot q = D y`, eq. (12) when ``velocity_limits="scaled"``, and the
-rounding correction of :func:`solvers.hqp._keep_inside`: the loop's clamp never
-acts.
+``beta`` (``position_weight``, on the radial level only) weighing the sideways
+position error in (mm/s)^2 against the orientation error in (rad/s)^2. The
+default 1e-4 puts 1 rad/s on a par with 100 mm/s, about ``w_lim`` against
+``v_lim``; 1e-5 .. 2.5e-4 gave the same rate on the design pairs, 1e-3 and above
+the rate of strict position priority (97.8 %), and 0 diverges. The escape set
+``E`` is empty in normal operation. The unbounded, equality-constrained optimum is
+tried first (:func:`interior_eq_ls`); only when it leaves the box does the
+active-set solver (:func:`ckik_qp.qp.activeset.bls_solve`, warm-started) run.
+Then :math:`\\dot q = D y`, eq. (12) with ``velocity_limits="scaled"``, and the
+rounding correction of :func:`solvers.hqp._keep_inside`: the loop's clamp never acts.
 
-**Stall detection and escape** (per-trial state, instantaneous: it uses only what
-the step sees). A step *stalls* when some bounded variable is on its bound within
-``zone`` of its range of a position limit and the step achieves less than
-``ratio`` of the commanded linear or angular velocity,
+**Stall detection and escape** (per-trial state; the step uses only what it sees).
+A step *stalls* when some bounded variable is on its bound within ``zone`` of its
+range of a position limit and the step achieves less than ``ratio`` of the
+commanded linear or angular velocity,
 :math:`\\min(v^T J_v \\dot q / \\|v\\|^2,\\ \\omega^T J_\\omega \\dot q / \\|\\omega\\|^2) <` ``ratio``
-(a part commanded 0 counts as achieved). After ``stall_after`` consecutive
-stalled steps the variables then at a limit form ``E`` for the next
-``escape_steps * grow^k`` steps (``k`` escapes so far in this run), which walks
-them into their range while level 1 keeps the distance falling (or still) and
-level 2 keeps the orientation as well as it can. Then normal operation resumes.
-Since level 1 is solved before the escape terms, an escape never gives up any
-position the unescaped step would have made.
+(a part commanded 0 counts as achieved). After ``stall_after`` consecutive stalled
+steps, the variables then at a limit form ``E``, each pushed toward the inside of
+its range (:math:`s_i = \\pm 1`) at the normalised speed ``c = push`` with the
+weight ``mu = escape_weight`` (which dominates the orientation term), with level 2
+inside the velocity limits (level 1's solution scaled into them first) so that
+eq. (12) does not slow the push down. A variable leaves ``E`` once it is
+``escape_fraction`` of its range inside; the escape ends when ``E`` is empty or
+after ``escape_steps * grow^k`` steps (``k``: escapes so far in the run). Level 1
+is solved before the escape terms, so an escape never gives up distance the
+unescaped step would have gained. On the design pairs the escapes lift the
+near-limit rate from 99.5 to 100 % and the uniform one from 98.0 to 98.8 %.
 
-**theta = 0.** The strategy is designed for ``theta_boundary: reflect`` (``theta = 0``
+**theta = 0.** The strategy is meant for ``theta_boundary: reflect`` (``theta = 0``
 a chart boundary; the step then sees ``-theta_max`` as the lower bending limit).
-That is a loop setting, which a strategy cannot choose: set it in the
-configuration (``settings: {theta_boundary: reflect}``); :attr:`RadialQP.theta_boundary`
-records the setting the strategy is meant for.
+That is a loop setting, which a strategy cannot choose without a change to the
+core: set it in the configuration (``settings: {theta_boundary: reflect}``);
+:attr:`RadialQP.theta_boundary` records it.
 """
 
 from __future__ import annotations
@@ -294,7 +307,8 @@ def radial_velocity(
 ) -> float:
     """One RPQ step (module docstring); returns the scale of eq. (12) applied (1 with hard velocity limits).
 
-    ``params = (damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``.
+    ``params = (damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
+    escape_fraction)`` (:meth:`RadialQP.compiled_step`).
     ``state`` is the ABI state of :func:`radial_state_size` entries; on a failed level the step is NaN and
     ``state[0]`` negative.
     """
@@ -407,10 +421,9 @@ def radial_velocity(
     if not (k1 == 1 and one_row_box_ls(M1[0:n], r1[0], rho, lb, ub, y1, fast)):
         for i in range(n):
             y1[i] = 0.0
-        s1, _ = bls_solve(
-            A1, r1[0:k1], rho, ones, M1[0:0].reshape(0, n), r1[0:0], lb, ub, y1, st1, mult,
-            default_max_iterations(n, 0), rest
-        )
+        empty = M1[0:0].reshape(0, n)
+        cap1 = default_max_iterations(n, 0)
+        s1, _ = bls_solve(A1, r1[0:k1], rho, ones, empty, r1[0:0], lb, ub, y1, st1, mult, cap1, rest)
     if s1 != SOLVED:
         st1[:] = 0.0
         st2[:] = 0.0
@@ -469,9 +482,7 @@ def radial_velocity(
     else:
         for i in range(n):
             y2[i] = y1[i]
-        s2, _ = bls_solve(
-            M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, st2, mult, default_max_iterations(n, k1), rest
-        )
+        s2, _ = bls_solve(M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, st2, mult, default_max_iterations(n, k1), rest)
     code = STEP_OK
     y = y2
     if s2 == SOLVED:
@@ -580,16 +591,20 @@ class RadialQP(Strategy):
 
     Args:
         damping: ``lambda >= 0``, level-2 weight on ``||qd||^2`` (eq. 11's damping).
-        regularization: ``rho >= 0``, level-1 weight on ``||qd / qd_max||^2``.
-        position_weight: ``beta >= 0``, level-2 weight of the whole position task against the orientation.
+        regularization: ``rho >= 0``, level-1 weight on ``||qd / qd_max||^2`` (1 .. 100 gave the same
+            rates on the design pairs; 0 uses the active-set solver for level 1).
+        position_weight: ``beta >= 0``, level-2 weight of the position task, (mm/s)^2, against the
+            orientation, (rad/s)^2, while level 1 is the radial row.
         velocity_limits: ``"scaled"`` (default; eq. 12 after the QPs) or ``"hard"`` (bounds of both QPs).
         stall_after: Consecutive stalled steps that start an escape (integer >= 1).
         escape_steps: Length of the first escape in steps (integer >= 1).
         push: Normalised inward speed ``c`` of an escaping variable, in ``(0, 1]``.
         escape_weight: ``mu > 0``, the level-2 weight of the escape terms.
-        ratio: A step stalls when it achieves less than this fraction of ``v`` or ``w``, in ``(0, 1)``.
-        zone: A variable counts as at a limit within this fraction of its range, in ``(0, 1)``.
-        grow: Each further escape of a run is ``grow`` times longer, ``>= 1``.
+        ratio: A step stalls when it achieves less than this fraction of ``v`` or ``w``, in ``(0, 1]``.
+        zone: A variable counts as at a limit within this fraction of its range, in ``(0, 1]``.
+        grow: Each further escape of a run may last ``grow`` times longer, ``>= 1``.
+        near_speed: Below this commanded linear speed (mm/s) level 1 is the whole position task, ``>= 0``.
+        escape_fraction: An escaping variable is released this fraction of its range inside, in ``(0, 0.5]``.
     """
 
     name = "radial"
@@ -629,7 +644,8 @@ class RadialQP(Strategy):
         self.escape_fraction = val.real("escape_fraction", escape_fraction, minimum=0.0, strict=True, maximum=0.5)
 
     def compiled_step(self) -> CompiledStep:
-        """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow)``."""
+        """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
+        escape_fraction)``, flags as 0/1."""
         return CompiledStep(
             radial_step,
             (
