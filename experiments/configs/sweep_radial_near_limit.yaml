@@ -1,0 +1,41 @@
+# Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py, used as a plugin,
+# not registered) against drm, hqp, hqp-scaled and wln on 1000 near-limit pairs (1-2 bounded variables of the start exactly at a limit), with theta = 0 a chart
+# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 91002 was held out:
+# the design used seeds 1-4 (scratch/design/). From the repository root:
+#   PYTHONPATH=. ckik sweep experiments/configs/sweep_radial_near_limit.yaml --out runs/radial_near_limit
+#   ckik table runs/radial_near_limit --by strategy; ckik failures runs/radial_near_limit --rerun
+name: radial_near_limit
+description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
+  wln, theta_boundary reflect, on 1000 near-limit pairs (1-2 bounded variables of
+  the start exactly at a limit); held-out seed 91002
+robot: paper
+settings:
+  dt: 0.001
+  v_lim: 100.0
+  w_lim: 1.5707963267948966
+  position_tolerance: 0.01
+  orientation_tolerance: 0.01
+  max_iterations: 10000
+  damping: 1.0e-06
+  twist: saturated
+  theta_boundary: reflect
+strategies:
+- name: solvers.radial:RadialQP
+  label: radial
+- drm
+- hqp
+- name: hqp
+  velocity_limits: scaled
+  label: hqp-scaled
+- wln
+sampler:
+  kind: near_limit
+  count:
+  - 1
+  - 2
+  side: both
+  spread:
+    length: 10.0
+    angle: 0.3
+seed: 91002
+trials: 1000

@@ -1,0 +1,33 @@
+# Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py, used as a plugin,
+# not registered) against drm, hqp, hqp-scaled and wln on 1000 uniform pairs, with theta = 0 a chart
+# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 91001 was held out:
+# the design used seeds 1-4 (scratch/design/). From the repository root:
+#   PYTHONPATH=. ckik sweep experiments/configs/sweep_radial_uniform.yaml --out runs/radial_uniform
+#   ckik table runs/radial_uniform --by strategy; ckik failures runs/radial_uniform --rerun
+name: radial_uniform
+description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
+  wln, theta_boundary reflect, on 1000 uniform pairs; held-out seed 91001
+robot: paper
+settings:
+  dt: 0.001
+  v_lim: 100.0
+  w_lim: 1.5707963267948966
+  position_tolerance: 0.01
+  orientation_tolerance: 0.01
+  max_iterations: 10000
+  damping: 1.0e-06
+  twist: saturated
+  theta_boundary: reflect
+strategies:
+- name: solvers.radial:RadialQP
+  label: radial
+- drm
+- hqp
+- name: hqp
+  velocity_limits: scaled
+  label: hqp-scaled
+- wln
+sampler:
+  kind: uniform
+seed: 91001
+trials: 1000
