@@ -76,6 +76,26 @@ is solved before the escape terms, so an escape never gives up distance the
 unescaped step would have gained. On the design pairs the escapes lift the
 near-limit rate from 99.5 to 100 % and the uniform one from 98.0 to 98.8 %.
 
+**Feed sweep** (orientation stalls with the position converged). When a stall starts an escape while
+level 1 is the whole position task (:math:`\|v\| <` ``near_speed``), the trap is a constrained local
+minimum of the orientation error on the position manifold: a bend at its limit and the other variables
+unable to turn the tip further. Pushing the held bend in does not leave its basin (the flow returns); the
+converging configurations differ mainly in the feed. The escape then pushes only variable ``j =``
+``sweep_variable`` (the feed :math:`L_0`, index 0), :math:`E = \{j\}`, toward the middle of its range on
+the first sweep of a run and alternately away from and toward it on later ones, until it has moved
+``sweep_fraction`` of its range (end value :math:`q_j \pm f (q_{j,max} - q_{j,min})`, clipped into the box)
+or the escape's time runs out, at least twice the time the push needs. Level 1 holds the whole position, so
+the tip does not move: the sweep walks along the position manifold (:math:`J_v \dot q = J_v \dot q_1`), the
+orientation term and the held bend free to follow. On the uniform design pairs of seeds 5-8 (4000) it
+turns 2 orientation-starved failures into convergence (30 -> 28 failures) and costs nothing elsewhere.
+
+Tried on the design pairs and not kept (no net gain): a distance budget for position escapes (level 1's
+radial row set to a rise of 1 mm/s while a first-order estimate of :math:`\varepsilon_p` above its running
+minimum stays under 0.4 mm, with longer escapes going 30 % in): it fixes 4 position local minima and
+breaks 4 other pairs, 27-28 failures, divergence up to 0.67 mm; the barriers of the position local
+minima (``L0`` at 150 and ``theta_2`` at its limit) are 2-12 mm on a profile over ``L0``, beyond the
+1 mm rule. Recentring every bounded variable on an orientation stall: blocked by the held bend.
+
 **theta = 0.** The strategy is meant for ``theta_boundary: reflect`` (``theta = 0``
 a chart boundary; the step then sees ``-theta_max`` as the lower bending limit).
 That is a loop setting, which a strategy cannot choose without a change to the
@@ -107,8 +127,9 @@ from solvers.hqp import _keep_inside
 
 VELOCITY_MODES = ("scaled", "hard")
 
-#: Header of the per-trial state: status, stalled-step count, escape steps left, escapes made, level-1 status.
-STATE_HEADER = 5
+#: Header of the per-trial state: status, stalled-step count, escape steps left, escapes made, level-1 status,
+#: sweep direction (0: no sweep), sweep end value, sweeps made.
+STATE_HEADER = 8
 #: Step codes in ``state[0]``.
 STEP_OK = 0
 STEP_FALLBACK = 1  #: level 2 not solved: the step is the level-1 solution
@@ -308,7 +329,7 @@ def radial_velocity(
     """One RPQ step (module docstring); returns the scale of eq. (12) applied (1 with hard velocity limits).
 
     ``params = (damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
-    escape_fraction)`` (:meth:`RadialQP.compiled_step`).
+    escape_fraction, sweep_variable, sweep_fraction)`` (:meth:`RadialQP.compiled_step`).
     ``state`` is the ABI state of :func:`radial_state_size` entries; on a failed level the step is NaN and
     ``state[0]`` negative.
     """
@@ -326,6 +347,8 @@ def radial_velocity(
     grow = params[10]
     near_speed = params[11]
     escape_fraction = params[12]
+    sweep = int(params[13])
+    sweep_fraction = params[14]
     if ws.shape[0] < radial_workspace_size(n):
         state[0] = STEP_LEVEL1_FAILED
         state[4] = WORKSPACE_TOO_SMALL
@@ -359,7 +382,13 @@ def radial_velocity(
     if escaping:  # a variable past the middle of its range is recentred: stop pushing it
         left = 0
         for i in range(n):
-            if esc[i] != 0.0:
+            if i == sweep and state[5] != 0.0:  # the sweep ends at its end value
+                if (q[i] - state[6]) * state[5] >= 0.0:
+                    esc[i] = 0.0
+                    state[5] = 0.0
+                else:
+                    left += 1
+            elif esc[i] != 0.0:
                 span = upper[i] - lower[i]
                 gone = (q[i] - lower[i]) if esc[i] > 0.0 else (upper[i] - q[i])
                 if gone >= escape_fraction * span:
@@ -368,6 +397,7 @@ def radial_velocity(
                     left += 1
         if left == 0:
             state[2] = 0.0
+            state[5] = 0.0
             escaping = False
     # ----------------------------------------------------------------- the box and the level-1 row(s)
     for i in range(n):
@@ -540,6 +570,23 @@ def radial_velocity(
                 growth = min(state[3], float(MAX_GROWTH))
                 state[2] = max(1.0, math.floor(escape_steps * grow**growth))
                 state[3] += 1.0
+                if k1 == 3 and 0 <= sweep < n and sweep_fraction > 0.0:
+                    span = upper[sweep] - lower[sweep]
+                    if math.isfinite(span) and span > 0.0:
+                        # toward the middle of the range first, then alternately away from and toward it
+                        d = 1.0 if q[sweep] < 0.5 * (lower[sweep] + upper[sweep]) else -1.0
+                        if state[7] % 2.0 == 1.0:
+                            d = -d
+                        end = min(max(q[sweep] + d * sweep_fraction * span, lower[sweep]), upper[sweep])
+                        if (end - q[sweep]) * d > 0.0:  # the sweep alone: no held variable pushed
+                            for i in range(n):
+                                esc[i] = 0.0
+                            esc[sweep] = d
+                            state[5] = d
+                            state[6] = end
+                            state[7] += 1.0
+                            need = 2.0 * abs(end - q[sweep]) / (push * qd_max[sweep] * dt)
+                            state[2] = max(state[2], math.ceil(need))
         else:
             state[1] = 0.0
     state[0] = code
@@ -605,6 +652,9 @@ class RadialQP(Strategy):
         grow: Each further escape of a run may last ``grow`` times longer, ``>= 1``.
         near_speed: Below this commanded linear speed (mm/s) level 1 is the whole position task, ``>= 0``.
         escape_fraction: An escaping variable is released this fraction of its range inside, in ``(0, 0.5]``.
+        sweep_variable: The variable swept along the position manifold on an orientation stall with the
+            position converged (integer >= -1; 0, the feed ``L0``, by default; -1: no sweep).
+        sweep_fraction: How far one sweep moves it, as a fraction of its range, in ``[0, 1]`` (0: no sweep).
     """
 
     name = "radial"
@@ -628,6 +678,8 @@ class RadialQP(Strategy):
         grow: float = 2.0,
         near_speed: float = 50.0,
         escape_fraction: float = 0.05,
+        sweep_variable: int = 0,
+        sweep_fraction: float = 0.2,
     ) -> None:
         super().__init__(damping=damping)
         self.regularization = val.real("regularization", regularization, minimum=0.0)
@@ -642,10 +694,12 @@ class RadialQP(Strategy):
         self.grow = val.real("grow", grow, minimum=1.0)
         self.near_speed = val.real("near_speed", near_speed, minimum=0.0)
         self.escape_fraction = val.real("escape_fraction", escape_fraction, minimum=0.0, strict=True, maximum=0.5)
+        self.sweep_variable = val.integer("sweep_variable", sweep_variable, minimum=-1)
+        self.sweep_fraction = val.real("sweep_fraction", sweep_fraction, minimum=0.0, maximum=1.0)
 
     def compiled_step(self) -> CompiledStep:
         """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
-        escape_fraction)``, flags as 0/1."""
+        escape_fraction, sweep_variable, sweep_fraction)``, flags as 0/1."""
         return CompiledStep(
             radial_step,
             (
@@ -662,5 +716,7 @@ class RadialQP(Strategy):
                 self.grow,
                 self.near_speed,
                 self.escape_fraction,
+                float(self.sweep_variable),
+                self.sweep_fraction,
             ),
         )

@@ -33,6 +33,9 @@ REFLECT = LoopSettings(theta_boundary="reflect")
         ("regularization", float("nan"), r"regularization: got nan"),
         ("near_speed", -1.0, r"near_speed: got -1\.0"),
         ("damping", -1.0, r"damping: got -1\.0"),
+        ("sweep_variable", -2, r"sweep_variable: got -2, expected an integer >= -1"),
+        ("sweep_variable", 0.5, r"sweep_variable: got 0\.5"),
+        ("sweep_fraction", 1.5, r"sweep_fraction: got 1\.5, expected a real number >= 0 and <= 1"),
     ],
 )
 def test_bad_parameters_are_refused_with_the_value_quoted(field, value, match):
@@ -44,7 +47,8 @@ def test_parameters_round_trip_and_the_compiled_step_carries_them():
     s = RadialQP(push=0.25, stall_after=50, velocity_limits="hard")
     assert s.parameters()["push"] == 0.25 and s.parameters()["stall_after"] == 50
     step = s.compiled_step()
-    assert len(step.params) == 13 and step.params[3] == 1.0 and step.params[6] == 0.25
+    assert len(step.params) == 15 and step.params[3] == 1.0 and step.params[6] == 0.25
+    assert step.params[13] == 0.0 and step.params[14] == 0.2  # the sweep: the feed L0, a fifth of its range
     assert RadialQP.theta_boundary == "reflect"
 
 
@@ -121,8 +125,8 @@ def test_steps_at_limits_stay_inside_and_escape_a_stall():
         q_next = p.q + p.dt * step.qd
         assert (q_next <= p.upper).all() and (q_next >= p.lower).all()
         assert np.isfinite(step.qd).all() and step.scale <= 1.0
-    # a pinned stall: theta2 at its upper limit, the twist asking for more bend only
-    s = RadialQP(stall_after=3, escape_steps=50)
+    # a pinned stall: theta2 at its upper limit, the twist asking for more bend only (no feed sweep)
+    s = RadialQP(stall_after=3, escape_steps=50, sweep_variable=-1)
     q = np.array([60.0, 0.2, 0.8, 0.3, robot.upper[4], -0.4])
     J = forward_and_jacobian(robot, q).jacobian
     w = J[3:, 4] * 1.0  # theta2's own rotation: only more bend achieves it
@@ -130,3 +134,27 @@ def test_steps_at_limits_stay_inside_and_escape_a_stall():
     steps = [s.compute(p) for _ in range(5)]
     assert steps[0].held[4] and steps[0].qd[4] == 0.0
     assert steps[-1].qd[4] < 0.0  # escaping: theta2 is pushed into its range
+
+
+def _orientation_stall(robot, s, steps):
+    """A pinned orientation stall with the position converged (``v = 0``): theta2 at its upper limit."""
+    q = np.array([30.0, 0.2, 0.8, 0.3, robot.upper[4], -0.4])
+    J = forward_and_jacobian(robot, q).jacobian
+    w = np.ascontiguousarray(J[3:, 4] * 1.0)
+    out = []
+    for _ in range(steps):
+        p = StepProblem.for_robot(robot, q, J, np.zeros(3), w, 1e-3)
+        out.append(s.compute(p))
+    return q, J, out
+
+
+def test_an_orientation_stall_sweeps_the_feed_along_the_position_manifold():
+    """With the position converged the escape moves only L0 (toward the middle of its range), keeping the tip."""
+    robot = ROBOTS["paper"]
+    q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50), 6)
+    last = steps[-1].qd
+    assert last[0] > 0.0  # L0 = 30 < 75: pushed up
+    assert np.linalg.norm(J[:3] @ last) < 1e-6 * np.linalg.norm(last)  # the tip does not move
+    # without the sweep the held theta2 is pushed in instead, L0 not driven
+    q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50, sweep_variable=-1), 6)
+    assert steps[-1].qd[4] < 0.0
