@@ -1,6 +1,6 @@
 # Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py, used as a plugin,
 # not registered) against drm, hqp, hqp-scaled and wln on 1000 near-limit pairs (1-2 bounded variables of the start exactly at a limit), with theta = 0 a chart
-# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92002 is held out (the previous held-out seed 92002 is a second check):
+# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92002 is held out (the previous held-out seed 91002 is a second check):
 # the design used seeds 1-4 (scratch/design/) and uniform seeds 5-8. From the repository root:
 #   PYTHONPATH=. ckik sweep experiments/configs/sweep_radial_near_limit.yaml --out runs/radial_near_limit
 #   ckik table runs/radial_near_limit --by strategy; ckik failures runs/radial_near_limit --rerun
