@@ -1,0 +1,21 @@
+# Design set (uniform, seed 6, 1000 pairs, radial only, reflect) used for the feed sweep; from the repository root:
+#   PYTHONPATH=. ckik sweep scratch/design/radial_uniform_seed6.yaml --out runs/design_u6 --workers 1
+name: d6
+robot: paper
+settings:
+  dt: 0.001
+  v_lim: 100.0
+  w_lim: 1.5707963267948966
+  position_tolerance: 0.01
+  orientation_tolerance: 0.01
+  max_iterations: 10000
+  damping: 1.0e-06
+  twist: saturated
+  theta_boundary: reflect
+strategies:
+- name: solvers.radial:RadialQP
+  label: radial
+sampler:
+  kind: uniform
+seed: 6
+trials: 1000
