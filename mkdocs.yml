@@ -112,6 +112,7 @@ nav:
           - hqp: api/solvers/hqp.md
           - sns: api/solvers/sns.md
           - wln: api/solvers/wln.md
+          - radial: api/solvers/radial.md
       - Experiments:
           - Case files: api/experiments/runner.md
           - Configuration: api/experiments/config.md

@@ -3,7 +3,7 @@
 :mod:`solvers.drm` is the dimension-reduced method of "Dimension Reduced
 Instantaneous Inverse Kinematics for Configuration Variable Limits of Continuum
 Manipulators" (2019, IEEE; the paper) and :mod:`solvers.crmrc` its baseline;
-:mod:`solvers.hqp`, :mod:`solvers.sns` and :mod:`solvers.wln` go beyond it.
+:mod:`solvers.hqp`, :mod:`solvers.sns`, :mod:`solvers.wln` and :mod:`solvers.radial` go beyond it.
 
 A new strategy is one module here and one ``REGISTRY.register`` line below, or
 no edit at all as a plugin (``{name: "module:Class"}`` in YAML, or the
@@ -20,6 +20,7 @@ from ckik_qp.ik.strategy import Strategy
 from .crmrc import CRMRC
 from .drm import DRM
 from .hqp import HQP
+from .radial import RadialQP
 from .sns import SNS
 from .wln import WLN
 
@@ -29,6 +30,7 @@ REGISTRY.register(DRM)
 REGISTRY.register(HQP)
 REGISTRY.register(SNS)
 REGISTRY.register(WLN)
+REGISTRY.register(RadialQP)
 
 
 def available() -> list[str]:
@@ -41,4 +43,4 @@ def create(spec: Any, **defaults: Any) -> Strategy:
     return REGISTRY.create(spec, defaults=defaults)
 
 
-__all__ = ["CRMRC", "DRM", "HQP", "REGISTRY", "SNS", "WLN", "Strategy", "available", "create"]
+__all__ = ["CRMRC", "DRM", "HQP", "REGISTRY", "SNS", "WLN", "RadialQP", "Strategy", "available", "create"]

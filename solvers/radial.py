@@ -1,8 +1,8 @@
 """Radial-priority QP with stall escapes: distance first, then orientation; escapes from limit traps.
 
 Designed from the failure taxonomy of ``docs/results.md`` on design pairs only
-(seeds 1-4, scratch/design/): almost every failure of every strategy ends with a
-variable at a limit. With ``theta_boundary: reflect`` three kinds remain:
+(seeds 1-4 and uniform seeds 5-8, ``experiments/configs/radial_design/``): almost
+every failure of every strategy ends with a variable at a limit. With ``theta_boundary: reflect`` three kinds remain:
 
 * *orientation trapped on the position manifold*: the position has converged, a
   bend sits at its upper limit, and with it held the other variables cannot turn
@@ -77,20 +77,20 @@ unescaped step would have gained. On the design pairs the escapes lift the
 near-limit rate from 99.5 to 100 % and the uniform one from 98.0 to 98.8 %.
 
 **Feed sweep** (orientation stalls with the position converged). When a stall starts an escape while
-level 1 is the whole position task (:math:`\|v\| <` ``near_speed``), the trap is a constrained local
+level 1 is the whole position task (:math:`\\|v\\| <` ``near_speed``), the trap is a constrained local
 minimum of the orientation error on the position manifold: a bend at its limit and the other variables
 unable to turn the tip further. Pushing the held bend in does not leave its basin (the flow returns); the
 converging configurations differ mainly in the feed. The escape then pushes only variable ``j =``
-``sweep_variable`` (the feed :math:`L_0`, index 0), :math:`E = \{j\}`, toward the middle of its range on
+``sweep_variable`` (the feed :math:`L_0`, index 0), :math:`E = \\{j\\}`, toward the middle of its range on
 the first sweep of a run and alternately away from and toward it on later ones, until it has moved
-``sweep_fraction`` of its range (end value :math:`q_j \pm f (q_{j,max} - q_{j,min})`, clipped into the box)
+``sweep_fraction`` of its range (end value :math:`q_j \\pm f (q_{j,max} - q_{j,min})`, clipped into the box)
 or the escape's time runs out, at least twice the time the push needs. Level 1 holds the whole position, so
-the tip does not move: the sweep walks along the position manifold (:math:`J_v \dot q = J_v \dot q_1`), the
+the tip does not move: the sweep walks along the position manifold (:math:`J_v \\dot q = J_v \\dot q_1`), the
 orientation term and the held bend free to follow. On the uniform design pairs of seeds 5-8 (4000) it
 turns 2 orientation-starved failures into convergence (30 -> 28 failures) and costs nothing elsewhere.
 
 Tried on the design pairs and not kept (no net gain): a distance budget for position escapes (level 1's
-radial row set to a rise of 1 mm/s while a first-order estimate of :math:`\varepsilon_p` above its running
+radial row set to a rise of 1 mm/s while a first-order estimate of :math:`\\varepsilon_p` above its running
 minimum stays under 0.4 mm, with longer escapes going 30 % in): it fixes 4 position local minima and
 breaks 4 other pairs, 27-28 failures, divergence up to 0.67 mm; the barriers of the position local
 minima (``L0`` at 150 and ``theta_2`` at its limit) are 2-12 mm on a profile over ``L0``, beyond the

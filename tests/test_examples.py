@@ -22,6 +22,8 @@ from pathlib import Path
 
 import pytest
 
+import solvers
+
 ROOT = Path(__file__).resolve().parent.parent
 EXAMPLES = sorted((ROOT / "examples").glob("*.py"))
 #: Generous: the first run after an edit of the kernels compiles them (about a minute on two cores).
@@ -65,14 +67,14 @@ def check_custom_robot_yaml(stdout: str, out: Path) -> None:
     _row(stdout, "drm", "converged=True")
     _row(stdout, "hqp", "converged=True")
     data = json.loads((out / "custom_robot_yaml.json").read_text())
-    assert data["robot"]["name"] == "long_reach" and len(data["records"]) == 5
+    assert data["robot"]["name"] == "long_reach" and len(data["records"]) == 5  # the five strategies it names
 
 
 def check_custom_robot_python(stdout: str, out: Path) -> None:
     _row(stdout, "limit", "drm", "no")  # the straight first segment blocks DRM at theta1 = 0 ...
     assert _row(stdout, "reflect", "drm", "yes").split()[-1] == "1"  # ... and one reflection frees it
     data = json.loads((out / "custom_robot_python.json").read_text())
-    assert len(data["records"]) == 2 * 5
+    assert len(data["records"]) == 2 * len(solvers.available())  # both boundaries x every registered strategy
 
 
 def check_batched_pairs(stdout: str, out: Path) -> None:
@@ -95,12 +97,12 @@ def check_sweep_to_pandas(stdout: str, out: Path) -> None:
 
 
 def check_custom_strategy(stdout: str, out: Path) -> None:
-    assert "strategies: crmrc, drm, hqp, sns, wln, jt" in stdout
+    assert f"strategies: {', '.join(solvers.available())}, jt" in stdout
     assert _rate(_row(stdout, "drm")) > 90.0
     _row(stdout, "jt")
     with (out / "custom_strategy.csv").open() as f:
         names = [r["strategy"] for r in csv.DictReader(f)]
-    assert names == ["crmrc", "drm", "hqp", "sns", "wln", "jt"]
+    assert names == [*solvers.available(), "jt"]
 
 
 def check_teleoperation(stdout: str, out: Path) -> None:

@@ -1,4 +1,4 @@
-"""The radial-priority QP with stall escapes (solvers/radial.py, a plugin): parameters, the fast paths, real runs."""
+"""The radial-priority QP with stall escapes (solvers/radial.py): parameters, the fast paths, real runs."""
 
 from __future__ import annotations
 
@@ -11,7 +11,7 @@ from solvers.radial import RadialQP, interior_eq_ls, one_row_box_ls
 
 from .problems import ROBOTS, TABLE3, limit_problem, random_configurations, target_of
 
-PLUGIN = "solvers.radial:RadialQP"
+PLUGIN = "radial"
 REFLECT = LoopSettings(theta_boundary="reflect")
 
 
@@ -151,10 +151,10 @@ def _orientation_stall(robot, s, steps):
 def test_an_orientation_stall_sweeps_the_feed_along_the_position_manifold():
     """With the position converged the escape moves only L0 (toward the middle of its range), keeping the tip."""
     robot = ROBOTS["paper"]
-    q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50), 6)
+    _q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50), 6)
     last = steps[-1].qd
     assert last[0] > 0.0  # L0 = 30 < 75: pushed up
     assert np.linalg.norm(J[:3] @ last) < 1e-6 * np.linalg.norm(last)  # the tip does not move
     # without the sweep the held theta2 is pushed in instead, L0 not driven
-    q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50, sweep_variable=-1), 6)
+    _q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50, sweep_variable=-1), 6)
     assert steps[-1].qd[4] < 0.0

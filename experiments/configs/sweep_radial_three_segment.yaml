@@ -1,12 +1,12 @@
-# Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py, used as a plugin,
-# not registered) against drm, hqp, hqp-scaled and wln on 500 near-limit pairs of the three-segment robot (1-3 bounded variables at a limit), with theta = 0 a chart
+# Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py)
+# against crmrc, drm, hqp, hqp-scaled, sns and wln on 500 near-limit pairs of the three-segment robot (1-3 bounded variables at a limit), with theta = 0 a chart
 # boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92004 is held out (the previous held-out seed 91004 is a second check):
-# the design used seeds 1-4 (scratch/design/) and uniform seeds 5-8. From the repository root:
-#   PYTHONPATH=. ckik sweep experiments/configs/sweep_radial_three_segment.yaml --out runs/radial_three_segment
+# the design used seeds 1-4 (experiments/configs/radial_design/) and uniform seeds 5-8. From the repository root:
+#   ckik sweep experiments/configs/sweep_radial_three_segment.yaml --out runs/radial_three_segment
 #   ckik table runs/radial_three_segment --by strategy; ckik failures runs/radial_three_segment --rerun
 name: radial_three_segment
-description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
-  wln, theta_boundary reflect, on 500 near-limit pairs of the three-segment robot
+description: radial (solvers/radial.py) against crmrc, drm, hqp, hqp-scaled,
+  sns and wln, theta_boundary reflect, on 500 near-limit pairs of the three-segment robot
   (1-3 bounded variables at a limit); held-out seed 92004
 robot: three_segment
 settings:
@@ -14,13 +14,15 @@ settings:
   damping: 1.0e-06
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
+- crmrc
 - drm
 - hqp
 - name: hqp
   velocity_limits: scaled
   label: hqp-scaled
+- sns
 - wln
 sampler:
   kind: near_limit

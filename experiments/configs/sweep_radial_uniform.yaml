@@ -1,12 +1,12 @@
-# Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py, used as a plugin,
-# not registered) against drm, hqp, hqp-scaled and wln on 1000 uniform pairs, with theta = 0 a chart
+# Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py)
+# against crmrc, drm, hqp, hqp-scaled, sns and wln on 1000 uniform pairs, with theta = 0 a chart
 # boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92001 is held out (the previous held-out seed 91001 is a second check):
-# the design used seeds 1-4 (scratch/design/) and uniform seeds 5-8. From the repository root:
-#   PYTHONPATH=. ckik sweep experiments/configs/sweep_radial_uniform.yaml --out runs/radial_uniform
+# the design used seeds 1-4 (experiments/configs/radial_design/) and uniform seeds 5-8. From the repository root:
+#   ckik sweep experiments/configs/sweep_radial_uniform.yaml --out runs/radial_uniform
 #   ckik table runs/radial_uniform --by strategy; ckik failures runs/radial_uniform --rerun
 name: radial_uniform
-description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
-  wln, theta_boundary reflect, on 1000 uniform pairs; held-out seed 92001
+description: radial (solvers/radial.py) against crmrc, drm, hqp, hqp-scaled,
+  sns and wln, theta_boundary reflect, on 1000 uniform pairs; held-out seed 92001
 robot: paper
 settings:
   dt: 0.001
@@ -19,13 +19,15 @@ settings:
   twist: saturated
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
+- crmrc
 - drm
 - hqp
 - name: hqp
   velocity_limits: scaled
   label: hqp-scaled
+- sns
 - wln
 sampler:
   kind: uniform

@@ -1,6 +1,6 @@
 # Design copy of experiments/configs/sweep_radial_theta_zero.yaml (seed 3, 400 trials).
 name: design_radial_theta_zero
-description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
+description: radial (solvers/radial.py) against drm, hqp, hqp-scaled and
   wln, theta_boundary reflect, on 1000 starts with theta1 and/or theta2 = 0, target
   nearby; design seed 3
 robot: paper
@@ -9,7 +9,7 @@ settings:
   damping: 1.0e-06
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
 - drm
 - hqp

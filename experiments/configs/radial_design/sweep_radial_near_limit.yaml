@@ -1,6 +1,6 @@
 # Design copy of experiments/configs/sweep_radial_near_limit.yaml (seed 2, 400 trials).
 name: design_radial_near_limit
-description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
+description: radial (solvers/radial.py) against drm, hqp, hqp-scaled and
   wln, theta_boundary reflect, on 1000 near-limit pairs (1-2 bounded variables of
   the start exactly at a limit); design seed 2
 robot: paper
@@ -15,7 +15,7 @@ settings:
   twist: saturated
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
 - drm
 - hqp

@@ -1,5 +1,5 @@
 # Design set (uniform, seed 7, 1000 pairs, radial only, reflect) used for the feed sweep; from the repository root:
-#   PYTHONPATH=. ckik sweep scratch/design/radial_uniform_seed7.yaml --out runs/design_u7 --workers 1
+#   ckik sweep experiments/configs/radial_design/radial_uniform_seed7.yaml --out runs/design_u7 --workers 1
 name: d7
 robot: paper
 settings:
@@ -13,7 +13,7 @@ settings:
   twist: saturated
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
 sampler:
   kind: uniform

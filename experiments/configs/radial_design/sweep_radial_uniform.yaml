@@ -1,6 +1,6 @@
 # Design copy of experiments/configs/sweep_radial_uniform.yaml (seed 1, 400 trials).
 name: design_radial_uniform
-description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
+description: radial (solvers/radial.py) against drm, hqp, hqp-scaled and
   wln, theta_boundary reflect, on 1000 uniform pairs; design seed 1
 robot: paper
 settings:
@@ -14,7 +14,7 @@ settings:
   twist: saturated
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
 - drm
 - hqp

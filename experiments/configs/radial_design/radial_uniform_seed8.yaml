@@ -1,6 +1,6 @@
-# Design set (uniform, seed 6, 1000 pairs, radial only, reflect) used for the feed sweep; from the repository root:
-#   PYTHONPATH=. ckik sweep scratch/design/radial_uniform_seed6.yaml --out runs/design_u6 --workers 1
-name: d6
+# Design set (uniform, seed 8, 1000 pairs, radial only, reflect) used for the feed sweep; from the repository root:
+#   ckik sweep experiments/configs/radial_design/radial_uniform_seed8.yaml --out runs/design_u8 --workers 1
+name: d8
 robot: paper
 settings:
   dt: 0.001
@@ -13,9 +13,9 @@ settings:
   twist: saturated
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
 sampler:
   kind: uniform
-seed: 6
+seed: 8
 trials: 1000

@@ -1,6 +1,6 @@
 # Design copy of experiments/configs/sweep_radial_three_segment.yaml (seed 4, 200 trials).
 name: design_radial_three_segment
-description: radial (solvers/radial.py, a plugin) against drm, hqp, hqp-scaled and
+description: radial (solvers/radial.py) against drm, hqp, hqp-scaled and
   wln, theta_boundary reflect, on 500 near-limit pairs of the three-segment robot
   (1-3 bounded variables at a limit); design seed 4
 robot: three_segment
@@ -9,7 +9,7 @@ settings:
   damping: 1.0e-06
   theta_boundary: reflect
 strategies:
-- name: solvers.radial:RadialQP
+- name: radial
   label: radial
 - drm
 - hqp
