@@ -63,9 +63,10 @@ KNOWN: dict[str, StrategyStyle] = {
     "hqp": StrategyStyle("#009E73", "triangle-up", "solid"),  # bluish green
     "sns": StrategyStyle("#CC79A7", "diamond", "solid"),  # reddish purple
     "wln": StrategyStyle("#000000", "triangle-down", "solid"),  # black
+    "radial": StrategyStyle("#E69F00", "star", "solid"),  # orange
 }
 #: Colours of labels not in :data:`KNOWN` (the rest of the palette, then darker tones).
-EXTRA_COLORS: tuple[str, ...] = ("#E69F00", "#56B4E9", "#8C564B", "#7F7F7F", "#BCBD22", "#17BECF", "#9467BD")
+EXTRA_COLORS: tuple[str, ...] = ("#56B4E9", "#8C564B", "#7F7F7F", "#BCBD22", "#17BECF", "#9467BD")
 MARKERS: tuple[str, ...] = ("circle", "square", "diamond", "triangle-up", "triangle-down", "x", "cross", "star")
 DASHES: tuple[str, ...] = ("solid", "dash", "dot", "dashdot")
 #: matplotlib codes of :data:`MARKERS` and :data:`DASHES`.

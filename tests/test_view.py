@@ -265,7 +265,8 @@ def _figure_of(page: str) -> dict[str, Any]:
         (["--case", "#9"], r"--case: got '#9', expected one of '#1', '#2', 'pose' \(cases of .*cases.yaml\)"),
         (
             ["--strategy", "nope"],
-            r"--strategy: got 'nope', expected one of 'drm', 'crmrc', 'hqp', 'sns', 'wln' \(the file's strategy",
+            r"--strategy: got 'nope', expected one of 'drm', 'crmrc', 'hqp', 'sns', 'wln'(, '[a-z]+')*"
+            r" \(the file's strategy",
         ),
         (["--frames", "1"], r"--frames: got 1, expected an integer from 2 to 1000"),
         (["--frames", "5000"], r"--frames: got 5000, expected an integer from 2 to 1000"),

@@ -10,6 +10,7 @@ strategies:
   - {name: hqp, velocity_limits: scaled, label: hqp-scaled}
   - sns
   - wln
+  - radial
 paths:
   - name: circle-interior        # a 10 mm circle at 20 mm/s, well inside the limits
     start: [75.0, 0.3, 0.8, 0.4, 1.0, -0.8]
