@@ -446,6 +446,9 @@ class DaskCluster(Executor):
         # The client warns of every result it must recompute after a worker died ("Couldn't gather ...,
         # rescheduling"); the sweep handles that, and says so itself when the cluster cannot go on.
         logging.getLogger("distributed.client").setLevel(logging.ERROR)
+        # A lost scheduler makes the batched comm log "Batched Comm Closed" with a traceback at INFO level,
+        # sometimes before the sweep notices; the sweep's own one line says what happened.
+        logging.getLogger("distributed.batched").setLevel(logging.WARNING)
         self.slots = max(1, sum(self.client.nthreads().values()))
         address = self.client.scheduler_info().get("address", "?")
         self.description = f"dask {address}, {self.slots} threads"
