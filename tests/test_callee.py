@@ -74,13 +74,16 @@ def test_a_helper_compiled_for_a_caller_has_no_machine_code_until_python_calls_i
         cres = _overload(helper, "float64")
         assert isinstance(cres.entry_point, CalleeEntry)
         assert isinstance(cres.library, CalleeLibrary) and not cres.library._materialized
+        # Nor a Python wrapper: the IR holds the helper alone (as numba's own internal helpers are).
+        assert cres.fndesc.llvm_cpython_wrapper_name not in cres.library.get_llvm_str()
     assert not isinstance(_overload(k["kernel"], "float64[::1]", "float64[::1]").entry_point, CalleeEntry)
 
-    # Python calls the helper itself: numba's compiled function is made then, and used from then on.
+    # Python calls the helper itself: it is compiled then, as numba compiles any function, and used from then on.
     assert k["middle"](2.5) == _chain(2.5)
     cres = _overload(k["middle"], "float64")
-    assert not isinstance(cres.entry_point, CalleeEntry) and cres.library._materialized
+    assert not isinstance(cres.entry_point, CalleeEntry) and not isinstance(cres.library, CalleeLibrary)
     assert k["middle"](3.5) == _chain(3.5)
+    assert k["kernel"](values, out) is None and np.array_equal(out, [_chain(v) for v in values])
 
 
 def test_the_bits_do_not_depend_on_where_the_helper_was_optimised():

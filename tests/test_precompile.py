@@ -191,6 +191,81 @@ def test_a_script_without_a_main_guard_compiles_in_workers(tmp_path: Path, how: 
     assert report == {"compiled": ["plugin_a:step_a", "plugin_b:step_b"], "workers": 2, "cached_after": [True, True]}
 
 
-def test_lanes_are_the_longest_first_schedule() -> None:
-    assert pc.lanes_of(["a", "b", "c", "d"], [1.0, 5.0, 3.0, 3.0], 2) == [["b", "a"], ["c", "d"]]
-    assert pc.lanes_of(["a"], [1.0], 4) == [["a"]]
+def test_longest_first_orders_by_estimate_and_keeps_the_order_of_ties() -> None:
+    assert pc.longest_first(["a", "b", "c", "d"], [1.0, 5.0, 3.0, 3.0]) == ["b", "c", "d", "a"]
+    assert pc.longest_first([], []) == []
+
+
+def test_reachable_bytecode_counts_the_function_and_each_compiled_helper_once() -> None:
+    own, helper = len(_twice.__code__.co_code), len(_add.__code__.co_code)
+    assert pc.reachable_bytecode(_add) == helper
+    assert pc.reachable_bytecode(_twice) == own + helper  # _add_jit is named three times, counted once
+
+
+def test_an_estimate_is_the_recorded_time_else_the_bytecode_else_the_untimed_default() -> None:
+    assert pc.estimate_seconds(LOOP, {LOOP.name: 3.25}) == 3.25
+    assert pc.estimate_seconds(LOOP, {}) == pytest.approx(pc.SECONDS_PER_BYTECODE_BYTE * pc.reachable_bytecode(LOOP.python))
+    assert pc.estimate_seconds(FakeKernel("m:a"), {}) == pc.UNTIMED_SECONDS
+
+
+_FAKES = """
+import os
+from pathlib import Path
+
+
+class Fake:
+    python = None
+
+    def __init__(self, name, fail=False):
+        self.name, self.key, self.fail = f"fakes:{name}", name, fail
+
+    def _file(self):
+        return Path(os.environ["FAKE_OUT"]) / self.key
+
+    def is_cached(self):
+        return self._file().exists()
+
+    def compile(self):
+        if self.fail:
+            raise RuntimeError(f"{self.key} cannot compile")
+        if not self.is_cached():
+            self._file().write_text(str(os.getpid()))
+
+
+a, b, c, d, bad = Fake("a"), Fake("b"), Fake("c"), Fake("d"), Fake("bad", fail=True)
+"""
+
+
+@pytest.fixture
+def fakes(tmp_path: Path, monkeypatch):
+    """Importable fake kernels that write ``FAKE_OUT/<name>`` (the compiling process's pid) when compiled."""
+    (tmp_path / "fakes.py").write_text(_FAKES)
+    (tmp_path / "out").mkdir()
+    monkeypatch.setenv("FAKE_OUT", str(tmp_path / "out"))
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.syspath_prepend(str(tmp_path))
+    sys.modules.pop("fakes", None)
+    import fakes as module
+
+    yield module
+    sys.modules.pop("fakes", None)
+
+
+def _compiled_by(fakes, *names: str) -> set[int]:
+    return {int((Path(os.environ["FAKE_OUT"]) / n).read_text()) for n in names}
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
+def test_each_worker_takes_the_next_kernel_when_it_is_free(fakes) -> None:
+    kernels = [fakes.a, fakes.b, fakes.c, fakes.d]
+    report = pc.precompile(kernels, workers=2, announce=None)
+    assert sorted(report.compiled) == sorted(k.name for k in kernels) and report.workers == 2
+    pids = _compiled_by(fakes, "a", "b", "c", "d")
+    assert len(pids) == 2 and os.getpid() not in pids  # both workers, never this process
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
+def test_a_kernel_that_fails_in_a_worker_raises_here_and_the_others_are_kept(fakes) -> None:
+    with pytest.raises(RuntimeError, match="bad cannot compile"):
+        pc.precompile([fakes.bad, fakes.a, fakes.b, fakes.c], workers=2, announce=None)
+    assert os.getpid() not in _compiled_by(fakes, "a", "b", "c")  # compiled by the workers, in the cache

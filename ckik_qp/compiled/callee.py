@@ -49,6 +49,17 @@ def typing_a_caller() -> Iterator[None]:
         _callers_being_typed -= 1
 
 
+@contextlib.contextmanager
+def _not_typing_a_caller() -> Iterator[None]:
+    """Compile the dispatchers inside as numba would, even while a caller is being typed."""
+    global _callers_being_typed
+    saved, _callers_being_typed = _callers_being_typed, 0
+    try:
+        yield
+    finally:
+        _callers_being_typed = saved
+
+
 class CalleeLibrary(codegen.JITCodeLibrary):
     """A numba code library that links its dependencies but makes machine code only on demand.
 
@@ -112,17 +123,20 @@ class CalleeEntry:
         return self.compiled()(*args, **kwargs)
 
     def compiled(self) -> Any:
-        """numba's compiled function of the helper (made on the first request)."""
+        """numba's compiled function of the helper (made on the first request).
+
+        The callee version has no Python wrapper, so the helper is compiled again,
+        as numba compiles any function Python calls (or loaded from the cache, if
+        an earlier process did that); its entry then replaces this one.
+        """
         with global_compiler_lock:
             cres = self._dispatcher.overloads[self._args]
             if cres.entry_point is not self:
                 return cres.entry_point
-            library = cres.library
-            library.materialize()
-            cfunc = cres.target_context.get_executable(library, cres.fndesc, cres.environment)
-            cres.target_context.insert_user_function(cfunc, cres.fndesc, [library])
-            _add_overload(self._dispatcher, cres._replace(entry_point=cfunc))
-            return cfunc
+            del self._dispatcher.overloads[self._args]
+            with _not_typing_a_caller():
+                self._dispatcher.compile(self._args)
+            return self._dispatcher.overloads[self._args].entry_point
 
 
 def _add_overload(dispatcher: Any, cres: Any) -> None:
@@ -146,8 +160,10 @@ def compile_for_callers(dispatcher: Any) -> Any:
 
     def customize_flags(flags: Any) -> Any:
         flags = customize(flags)
-        if _callers_being_typed:
+        if _callers_being_typed:  # what numba's own compile_subroutine sets for internal helpers
             flags.no_compile = True
+            flags.no_cpython_wrapper = True
+            flags.no_cfunc_wrapper = True
         return flags
 
     def add_overload(cres: Any) -> None:

@@ -5,7 +5,8 @@ uses it. With an empty cache a command that runs five strategies would sit silen
 while it compiles the loop and five steps in turn. :func:`precompile` instead
 takes every kernel the command will use, skips those the cache already holds,
 announces the others in one line (what, and roughly how long) and compiles them
-in up to ``workers`` fresh processes at once, each writing the shared cache
+in up to ``workers`` fresh processes at once, each taking the next kernel,
+longest first, when it is free, and each writing the shared cache
 (:mod:`ckik_qp.compiled.cache`). The command then loads them from the cache in
 milliseconds, and so does every later process: sweep workers, test sessions.
 
@@ -18,8 +19,10 @@ cannot import (defined in ``__main__`` or inside a function) is compiled in this
 process, after the others.
 
 The seconds each kernel took are kept next to the cache (``compile-times.json``)
-and give the estimate of the next announcement, after an edit or an upgrade;
-kernels never timed count :data:`UNTIMED_SECONDS`.
+and give the estimate of the next announcement and schedule, after an edit or
+an upgrade. A kernel never timed here is estimated from the bytecode numba will
+type for it (:func:`estimate_seconds`), or counts :data:`UNTIMED_SECONDS` when it
+does not expose its Python function.
 """
 
 from __future__ import annotations
@@ -28,13 +31,15 @@ import contextlib
 import importlib
 import json
 import os
+import selectors
 import subprocess
 import sys
 import time
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Protocol, runtime_checkable
+from types import CodeType, ModuleType
+from typing import IO, Protocol, cast, runtime_checkable
 
 from ckik_qp.compiled.cache import cache_bases
 from ckik_qp.compiled.jit import HAVE_NUMBA
@@ -42,6 +47,9 @@ from ckik_qp.exceptions import InvalidInput
 
 #: Seconds assumed for a kernel whose compilation was never timed on this machine.
 UNTIMED_SECONDS = 10.0
+#: Seconds of compilation per byte of :func:`reachable_bytecode`: 0.6-1.8 ms, median 0.8, for the
+#: seven shipped kernels compiled two at a time on the 2-core reference machine (2026-12-15).
+SECONDS_PER_BYTECODE_BYTE = 8e-4
 #: File, in the cache's base folder, of the last measured compile time of each kernel.
 TIMES_FILE = "compile-times.json"
 
@@ -111,44 +119,122 @@ def _compile_by_name(name: str) -> tuple[str, float]:
     return name, time.perf_counter() - t0
 
 
-def lanes_of(names: Sequence[str], seconds: Sequence[float], workers: int) -> list[list[str]]:
-    """``names`` split over at most ``workers`` lanes, longest first, each to the least loaded lane.
+def reachable_bytecode(function: Callable[..., object]) -> int:
+    """Bytes of CPython bytecode numba types to compile ``function``: its own and its compiled helpers'.
 
-    The schedule :func:`makespan` measures; lanes left empty are dropped.
+    Helpers are the numba dispatchers it names, directly or as attributes of a
+    module it names, followed through their own helpers; each counts once.
+    Nested functions (closures, generator bodies) count with their parent.
     """
-    lanes: list[list[str]] = [[] for _ in range(max(workers, 1))]
-    load = [0.0] * len(lanes)
-    for s, name in sorted(zip(seconds, names, strict=True), key=lambda p: -p[0]):
-        i = load.index(min(load))
-        lanes[i].append(name)
-        load[i] += s
-    return [lane for lane in lanes if lane]
+    seen: set[Callable[..., object]] = set()
+    pending = [function]
+    total = 0
+    while pending:
+        fn = pending.pop()
+        if fn in seen:
+            continue
+        seen.add(fn)
+        module_globals = getattr(fn, "__globals__", {})
+        for code in _code_objects(getattr(fn, "__code__", None)):
+            total += len(code.co_code)
+            for name in code.co_names:
+                found = module_globals.get(name)
+                named = [getattr(found, a, None) for a in code.co_names] if isinstance(found, ModuleType) else [found]
+                helpers = (getattr(h, "py_func", None) for h in named)
+                pending += [h for h in helpers if callable(h)]
+    return total
 
 
-def _compile_in_processes(lanes: list[list[str]]) -> dict[str, float]:
-    """Compile each lane's kernels, in order, in a fresh interpreter per lane; the seconds each took.
+def _code_objects(code: CodeType | None) -> list[CodeType]:
+    """``code`` and the code objects nested in its constants, depth first."""
+    if code is None:
+        return []
+    nested = [c for c in code.co_consts if isinstance(c, CodeType)]
+    return [code, *(inner for c in nested for inner in _code_objects(c))]
 
-    The workers are ``python -m ckik_qp.compiled.precompile NAME...``, started
+
+def estimate_seconds(kernel: Compilable, recorded: dict[str, float]) -> float:
+    """Seconds ``kernel`` will take to compile, for the schedule and the announcement.
+
+    Its last measured time on this machine (:func:`recorded_times`) if there is
+    one; else :data:`SECONDS_PER_BYTECODE_BYTE` times :func:`reachable_bytecode`
+    of its Python function (the ``python`` attribute of a step kernel or the loop);
+    else :data:`UNTIMED_SECONDS`.
+    """
+    if kernel.name in recorded:
+        return recorded[kernel.name]
+    python = getattr(kernel, "python", None)
+    return SECONDS_PER_BYTECODE_BYTE * reachable_bytecode(python) if callable(python) else UNTIMED_SECONDS
+
+
+def longest_first(names: Sequence[str], seconds: Sequence[float]) -> list[str]:
+    """``names`` by decreasing estimate; equal estimates keep their order."""
+    order = sorted(range(len(names)), key=lambda i: -seconds[i])
+    return [names[i] for i in order]
+
+
+def _compile_in_processes(names: Sequence[str], workers: int) -> dict[str, float]:
+    """Compile ``names`` in ``workers`` fresh interpreters, each taking the next name when it is free.
+
+    The workers are ``python -m ckik_qp.compiled.precompile --serve``, started
     with this process's ``sys.path``: unlike ``multiprocessing``'s spawn, they do
     not import this process's main module, so a script that compiles without an
     ``if __name__ == "__main__":`` guard (or code read from standard input) works.
-    A lane that fails reports nothing; its kernels are then compiled here.
+    Each reads one name per line and answers with one JSON line, ``{name: seconds}``
+    or ``{"failed": name}``. Handing out names one at a time, longest first, keeps
+    the workers busy to the end however wrong the estimates were. A name that
+    failed, or whose worker died, is missing from the result; the caller compiles
+    it in this process (where its error is raised).
+
+    Returns:
+        The seconds each compiled kernel took, by name.
     """
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([p for p in sys.path if p] + [env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
+    queue = list(names)
+    command = [sys.executable, "-m", "ckik_qp.compiled.precompile", "--serve"]
     procs = [
-        subprocess.Popen(
-            [sys.executable, "-m", "ckik_qp.compiled.precompile", *lane], env=env, stdout=subprocess.PIPE, text=True
-        )
-        for lane in lanes
+        subprocess.Popen(command, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        for _ in range(min(workers, len(queue)))
     ]
     measured: dict[str, float] = {}
+    with selectors.DefaultSelector() as selector:
+        for p in procs:
+            selector.register(cast(IO[str], p.stdout), selectors.EVENT_READ, p)
+            _hand_out(p, queue)
+        while selector.get_map():
+            for key, _ in selector.select():
+                p = key.data
+                line = cast(IO[str], p.stdout).readline()
+                if not line:  # the worker ended: done, or died
+                    selector.unregister(key.fileobj)
+                    _close_input(p)
+                    continue
+                with contextlib.suppress(ValueError, TypeError):
+                    measured.update({str(k): float(v) for k, v in json.loads(line).items() if k != "failed"})
+                _hand_out(p, queue)
     for p in procs:
-        out, _ = p.communicate()
-        if p.returncode == 0 and out.strip():
-            with contextlib.suppress(ValueError):
-                measured.update({str(k): float(v) for k, v in json.loads(out.strip().splitlines()[-1]).items()})
+        p.wait()
     return measured
+
+
+def _hand_out(worker: subprocess.Popen[str], queue: list[str]) -> None:
+    """Give ``worker`` the next name of ``queue``, or close its input (it then ends) when none is left."""
+    if not queue:
+        _close_input(worker)
+        return
+    name = queue.pop(0)
+    try:
+        stdin = cast(IO[str], worker.stdin)
+        stdin.write(name + "\n")
+        stdin.flush()
+    except OSError:  # it died: another worker (or this process) takes the name
+        queue.insert(0, name)
+
+
+def _close_input(worker: subprocess.Popen[str]) -> None:
+    with contextlib.suppress(OSError):
+        cast(IO[str], worker.stdin).close()
 
 
 def _times_path() -> Path | None:
@@ -232,15 +318,15 @@ def precompile(
         return PrecompileReport((), cached, 0, 0.0)
     remote = [k for k in missing if importable(k)] if workers > 1 and len(missing) > 1 else []
     local = [k for k in missing if k not in remote]
-    lanes = min(workers, len(remote)) if remote else 1
-    times = recorded_times()
-    estimate = [times.get(k.name, UNTIMED_SECONDS) for k in missing]
+    processes = min(workers, len(remote)) if remote else 1
+    recorded = recorded_times()
+    estimate = [estimate_seconds(k, recorded) for k in missing]
     if announce is not None:
-        where = f"in {lanes} processes" if lanes > 1 else "in this process"
+        where = f"in {processes} processes" if processes > 1 else "in this process"
         names = ", ".join(short_name(k.name) for k in missing)
         announce(
             f"ckik: compiling {len(missing)} kernel{'s' if len(missing) > 1 else ''} ({names}) {where}, "
-            f"roughly {makespan(estimate, lanes):.0f} s; later runs load them from the cache"
+            f"roughly {makespan(estimate, processes):.0f} s; later runs load them from the cache"
         )
     t0 = time.perf_counter()
     measured: dict[str, float] = {}
@@ -248,8 +334,8 @@ def precompile(
     if remote:
         # Fresh interpreters: numba and LLVM state are never shared across a fork.
         remote_names = [k.name for k in remote]
-        seconds = [times.get(n, UNTIMED_SECONDS) for n in remote_names]
-        measured = _compile_in_processes(lanes_of(remote_names, seconds, lanes))
+        seconds = [estimate_seconds(k, recorded) for k in remote]
+        measured = _compile_in_processes(longest_first(remote_names, seconds), processes)
         done += [k.name for k in remote if k.name in measured]
         local += [k for k in remote if k.name not in measured]  # a failed worker: compile (and fail) here
         for k in remote:  # load what the workers compiled (milliseconds)
@@ -261,13 +347,25 @@ def precompile(
         measured[k.name] = time.perf_counter() - t1
         done.append(k.name)
     _record_times(measured)
-    return PrecompileReport(tuple(done), cached, lanes, time.perf_counter() - t0)
+    return PrecompileReport(tuple(done), cached, processes, time.perf_counter() - t0)
 
 
-def _worker(names: Sequence[str]) -> None:
-    """``python -m ckik_qp.compiled.precompile NAME...``: compile each, print ``{name: seconds}`` as JSON."""
-    print(json.dumps(dict(_compile_by_name(n) for n in names)), flush=True)
+def _serve() -> None:
+    """``python -m ckik_qp.compiled.precompile --serve``: compile each name read, answer in JSON.
+
+    A kernel that fails to compile is answered ``{"failed": name}`` (the parent
+    compiles it again and raises its error there).
+    """
+    for line in sys.stdin:
+        name = line.strip()
+        if not name:
+            continue
+        try:
+            answer: dict[str, object] = dict([_compile_by_name(name)])
+        except Exception:  # reported to the parent, which compiles it again and raises
+            answer = {"failed": name}
+        print(json.dumps(answer), flush=True)
 
 
 if __name__ == "__main__":
-    _worker(sys.argv[1:])
+    _serve()

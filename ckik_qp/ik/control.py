@@ -46,6 +46,7 @@ Example::
 from __future__ import annotations
 
 import math
+from collections.abc import Callable
 from typing import Any, NamedTuple
 
 import numpy as np
@@ -684,6 +685,11 @@ class ControlKernels:
     """
 
     name = "ckik_qp.ik.control:CONTROL"
+
+    @property
+    def python(self) -> Callable[..., Any]:
+        """The Python function of the iteration, the largest part (:func:`_iteration_py`)."""
+        return _iteration_py
 
     def is_cached(self) -> bool:
         """Whether the compiled-code cache holds the iteration (the other parts compile with it)."""

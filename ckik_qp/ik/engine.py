@@ -226,6 +226,11 @@ class LoopKernel:
     def __init__(self) -> None:
         self._function: Callable[..., None] | None = None
 
+    @property
+    def python(self) -> Callable[..., None]:
+        """The Python function numba compiles (:func:`_compiled_loop_py`)."""
+        return _compiled_loop_py
+
     @staticmethod
     def signature() -> Any:
         """The numba signature: the step, its parameters, the run structures and two workspaces."""

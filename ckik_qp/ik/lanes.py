@@ -593,6 +593,11 @@ class LanesLoop:
     def __init__(self) -> None:
         self._function: Callable[..., None] | None = None
 
+    @property
+    def python(self) -> Callable[..., None]:
+        """The Python function numba compiles (:func:`_lanes_loop_py`)."""
+        return _lanes_loop_py
+
     @staticmethod
     def signature() -> Any:
         """The numba signature: the lane kernel, its parameters, the run structures, the lanes arrays."""
