@@ -59,7 +59,8 @@ active-set solver (:func:`ckik_qp.qp.activeset.bls_solve`, warm-started) run.
 Then :math:`\\dot q = D y`, eq. (12) with ``velocity_limits="scaled"``, and the
 rounding correction of :func:`solvers.hqp._keep_inside`: the loop's clamp never acts.
 
-**Stall detection and escape** (per-trial state; the step uses only what it sees).
+**Stall detection and escape** (per-trial state, its slots listed in :func:`radial_state_size`; the step
+uses only what it sees).
 A step *stalls* when some bounded variable is on its bound within ``zone`` of its
 range of a position limit and the step achieves less than ``ratio`` of the
 commanded linear or angular velocity,
@@ -110,7 +111,7 @@ from typing import Any
 
 from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit
-from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
+from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
 from ckik_qp.linalg.kernels import _cholesky, _cholesky_solve, uniform_scale_kernel
 from ckik_qp.qp.activeset import (
@@ -127,10 +128,51 @@ from solvers.hqp import _keep_inside
 
 VELOCITY_MODES = ("scaled", "hard")
 
-#: Header of the per-trial state: status, stalled-step count, escape steps left, escapes made, level-1 status,
-#: sweep direction (0: no sweep), sweep end value, sweeps made.
+#: Entries of the per-trial state's header; the three blocks of ``n`` entries follow it (:func:`radial_state_size`).
 STATE_HEADER = 8
-#: Step codes in ``state[0]``.
+# Slots of the header, ``state[_S_...]`` (counts are whole numbers stored as floats):
+#: The step code of the last step (``STEP_OK``, ``STEP_FALLBACK``, ``STEP_LEVEL1_FAILED``, ``STEP_LEVEL2_FAILED``).
+_S_STEP_CODE = STATUS
+#: Consecutive stalled steps so far (count); an escape starts when it reaches ``stall_after``.
+_S_STALL_COUNT = 1
+#: Steps left in the escape under way (count; 0: no escape).
+_S_ESCAPE_LEFT = 2
+#: Escapes started in the run (count): the exponent ``k`` of ``grow`` in the next escape's length.
+_S_ESCAPES = 3
+#: The :mod:`ckik_qp.qp.activeset` status of the level that failed or fell back (0 when the step is ``STEP_OK``).
+_S_SOLVER_STATUS = 4
+#: Direction of the feed sweep under way, ``+1`` or ``-1`` (0: no sweep).
+_S_SWEEP_DIR = 5
+#: Value of the swept variable at which the sweep ends, in its own units (mm for the feed ``L0``).
+_S_SWEEP_END = 6
+#: Feed sweeps started in the run (count): odd before a sweep away from the middle of the range.
+_S_SWEEPS = 7
+# Blocks of ``n`` entries after the header, block ``b`` at ``state[STATE_HEADER + b n : STATE_HEADER + (b + 1) n]``:
+#: The escape directions ``s_i`` in {-1, 0, +1} (nonzero: variable ``i`` is in ``E``, or a candidate between escapes).
+_B_ESCAPE = 0
+#: Level 1's warm-start working set (:func:`ckik_qp.qp.activeset.bls_solve`).
+_B_WORKING_SET_1 = 1
+#: Level 2's warm-start working set.
+_B_WORKING_SET_2 = 2
+#: Number of blocks of ``n`` entries.
+_STATE_BLOCKS = 3
+# Entries of the step's ``params`` (:meth:`RadialQP.compiled_step`, in this order; flags as 0/1):
+_P_DAMPING = 0  #: ``lambda``, level 2's weight on ``||qd||^2``
+_P_RHO = 1  #: ``rho``, level 1's weight on ``||y||^2``
+_P_BETA = 2  #: ``beta``, level 2's weight of the position task, (rad/s)^2 per (mm/s)^2
+_P_HARD = 3  #: 1: velocity limits as bounds; 0: eq. (12) scaling
+_P_STALL_AFTER = 4  #: stalled steps that start an escape
+_P_ESCAPE_STEPS = 5  #: length of the first escape, steps
+_P_PUSH = 6  #: ``c``, normalised inward speed of an escaping variable
+_P_WEIGHT = 7  #: ``mu``, level 2's weight of the escape terms
+_P_RATIO = 8  #: achieved fraction of ``v`` or ``w`` below which a step stalls
+_P_ZONE = 9  #: fraction of the range within which a variable is at a limit
+_P_GROW = 10  #: growth factor of successive escapes' lengths
+_P_NEAR_SPEED = 11  #: linear speed below which level 1 is the whole position task, mm/s
+_P_ESCAPE_FRACTION = 12  #: fraction of the range inside at which an escaping variable is released
+_P_SWEEP_VARIABLE = 13  #: index of the swept variable (-1: no sweep)
+_P_SWEEP_FRACTION = 14  #: fraction of its range one sweep moves it
+#: Step codes in ``state[_S_STEP_CODE]``.
 STEP_OK = 0
 STEP_FALLBACK = 1  #: level 2 not solved: the step is the level-1 solution
 STEP_LEVEL1_FAILED = -1
@@ -143,8 +185,30 @@ MAX_GROWTH = 20
 
 @jit
 def radial_state_size(n: int) -> int:
-    """Per-trial state: the header, the escape directions and the two levels' working sets (``3 n``)."""
-    return STATE_HEADER + 3 * n
+    """Entries of the per-trial state for ``n`` variables: ``STATE_HEADER + 3 n`` floats, zero before a trial.
+
+    The header (counts are whole numbers stored as floats):
+
+    * ``state[0]``, ``_S_STEP_CODE``: the last step's code, ``STEP_*`` (negative: the step is NaN); the
+      ABI's status entry.
+    * ``state[1]``, ``_S_STALL_COUNT``: consecutive stalled steps (count).
+    * ``state[2]``, ``_S_ESCAPE_LEFT``: steps left in the escape under way (count; 0: none).
+    * ``state[3]``, ``_S_ESCAPES``: escapes started in the run (count; the exponent ``k`` of ``grow``).
+    * ``state[4]``, ``_S_SOLVER_STATUS``: the :mod:`ckik_qp.qp.activeset` status of the level that failed
+      or fell back (0 after ``STEP_OK``).
+    * ``state[5]``, ``_S_SWEEP_DIR``: direction of the feed sweep under way, +1 or -1 (0: none).
+    * ``state[6]``, ``_S_SWEEP_END``: value of the swept variable at which the sweep ends, in its units
+      (mm for the feed ``L0``).
+    * ``state[7]``, ``_S_SWEEPS``: feed sweeps started in the run (count).
+
+    Then three blocks of ``n``, block ``b`` at ``state[STATE_HEADER + b n : STATE_HEADER + (b + 1) n]``:
+
+    * ``_B_ESCAPE`` (0): the escape directions ``s_i`` in {-1, 0, +1}, dimensionless (nonzero: ``i`` in
+      ``E`` during an escape, a candidate between escapes).
+    * ``_B_WORKING_SET_1`` (1): level 1's working set (warm start of :func:`ckik_qp.qp.activeset.bls_solve`).
+    * ``_B_WORKING_SET_2`` (2): level 2's working set.
+    """
+    return STATE_HEADER + _STATE_BLOCKS * n
 
 
 @jit
@@ -311,6 +375,523 @@ def _achieved(J: Any, r0: int, c: FloatArray, qd: FloatArray) -> float:
 
 
 @jit
+def _failed_step(state: FloatArray, code: int, detail: int, out: FloatArray, held: Any) -> None:
+    """A failed step: ``out`` all NaN, no variable held, ``state`` holding ``code`` and the solver ``detail``."""
+    state[_S_STEP_CODE] = code
+    state[_S_SOLVER_STATUS] = detail
+    for i in range(out.shape[0]):
+        out[i] = math.nan
+        held[i] = False
+
+
+@jit
+def _escape_progress(
+    q: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    escape_fraction: float,
+    sweep: int,
+    state: FloatArray,
+    esc: FloatArray,
+) -> bool:
+    """Release the escaping variables that are far enough inside; returns whether an escape goes on.
+
+    An escape is under way while ``state[_S_ESCAPE_LEFT] > 0``. A pushed variable ``i`` (``s_i = esc[i] != 0``)
+    leaves ``E`` once it is ``escape_fraction`` of its range inside the limit it left,
+    ``q_i - q_{i,min} >= f (q_{i,max} - q_{i,min})`` for ``s_i = +1`` (``q_{i,max} - q_i >= ...`` for ``-1``);
+    the swept variable (``i == sweep`` with a sweep under way) once it reaches the end value,
+    ``(q_i - q_end) d >= 0`` with ``d = state[_S_SWEEP_DIR]``, which also ends the sweep. With ``E`` empty the
+    escape ends (no steps left, no sweep).
+
+    Args:
+        q: Configuration (the variables' units: mm, rad).
+        lower: Lower position limits, as ``q``.
+        upper: Upper position limits, as ``q``.
+        escape_fraction: ``f``, fraction of the range.
+        sweep: Index ``j`` of the swept variable (``sweep_variable``).
+        state: The per-trial state (:func:`radial_state_size`), updated.
+        esc: The escape directions ``s`` (the ``_B_ESCAPE`` block of ``state``), updated.
+    """
+    if not (state[_S_ESCAPE_LEFT] > 0.0):
+        return False
+    left = 0
+    for i in range(q.shape[0]):
+        if i == sweep and state[_S_SWEEP_DIR] != 0.0:  # the sweep ends at its end value
+            if (q[i] - state[_S_SWEEP_END]) * state[_S_SWEEP_DIR] >= 0.0:
+                esc[i] = 0.0
+                state[_S_SWEEP_DIR] = 0.0
+            else:
+                left += 1
+        elif esc[i] != 0.0:
+            span = upper[i] - lower[i]
+            gone = (q[i] - lower[i]) if esc[i] > 0.0 else (upper[i] - q[i])
+            if gone >= escape_fraction * span:
+                esc[i] = 0.0
+            else:
+                left += 1
+    if left == 0:
+        state[_S_ESCAPE_LEFT] = 0.0
+        state[_S_SWEEP_DIR] = 0.0
+        return False
+    return True
+
+
+@jit
+def _step_box(
+    q: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    hard: bool,
+    lb: FloatArray,
+    ub: FloatArray,
+    ones: FloatArray,
+    d2: FloatArray,
+) -> None:
+    """The box of the normalised velocity ``y = D^-1 qd`` (``D = diag(qd_max)``) and both levels' weights.
+
+    ``lb_i = (q_{i,min} - q_i) / (dt qd_max_i)``, ``ub_i = (q_{i,max} - q_i) / (dt qd_max_i)``, each
+    first clipped to ``[-qd_max_i, qd_max_i]`` as a velocity when ``hard`` (then ``|y_i| <= 1`` too):
+    the next configuration ``q + dt D y`` stays within the limits. ``ones`` (level 1's weights, on
+    ``||y||^2``) and ``d2_i = qd_max_i^2`` (level 2's damping acts on ``||D y||^2``) are filled too.
+
+    Args:
+        q: Configuration (mm, rad).
+        lower: Lower position limits, as ``q``.
+        upper: Upper position limits, as ``q``.
+        qd_max: Velocity limits (mm/s, rad/s).
+        dt: Time step, s.
+        hard: Velocity limits as bounds (``velocity_limits="hard"``).
+        lb: Out: lower bounds of ``y`` (dimensionless).
+        ub: Out: upper bounds of ``y``.
+        ones: Out: all 1.
+        d2: Out: ``qd_max^2``.
+    """
+    for i in range(q.shape[0]):
+        lo = (lower[i] - q[i]) / dt
+        hi = (upper[i] - q[i]) / dt
+        if hard:
+            lo = max(-qd_max[i], lo)
+            hi = min(qd_max[i], hi)
+        lb[i] = lo / qd_max[i]
+        ub[i] = hi / qd_max[i]
+        ones[i] = 1.0
+        d2[i] = qd_max[i] * qd_max[i]
+
+
+@jit
+def _level1(
+    J: FloatArray,
+    v: FloatArray,
+    qd_max: FloatArray,
+    near_speed: float,
+    rho: float,
+    lb: FloatArray,
+    ub: FloatArray,
+    ones: FloatArray,
+    M1: FloatArray,
+    r1: FloatArray,
+    y1: FloatArray,
+    st1: FloatArray,
+    mult: FloatArray,
+    fast: FloatArray,
+    rest: FloatArray,
+) -> tuple[int, int]:
+    """Level 1, the distance: its row(s) ``A = M1`` and ``y_1 = argmin_{lb <= y <= ub} |A y - r1|^2 + rho |y|^2``.
+
+    Far from the target (``|v| >= near_speed`` and ``|v| > 0``) one row, the radial one:
+    ``A = u^T J_v D`` with ``u = v / |v|`` and ``r1 = |v|`` (mm/s), solved in closed form by
+    :func:`one_row_box_ls`. Near it (``|v| < near_speed``, or ``v = 0``) the whole position task, three rows:
+    ``A = J_v D``, ``r1 = v``. When the closed form does not apply (``rho = 0``) or there are three rows, the
+    active-set solver runs from ``y = 0``, warm-started with level 1's working set ``st1``.
+
+    Args:
+        J: The ``6 x n`` Jacobian, linear rows (mm per unit of ``q``) over angular rows (rad per unit).
+        v: Commanded linear velocity, mm/s.
+        qd_max: Velocity limits (mm/s, rad/s), ``D = diag(qd_max)``.
+        near_speed: Linear speed below which level 1 is the whole position task, mm/s.
+        rho: Level 1's weight on ``||y||^2``.
+        lb: Lower bounds of ``y`` (:func:`_step_box`).
+        ub: Upper bounds of ``y``.
+        ones: All 1 (the weights of ``rho ||y||^2``).
+        M1: Out: ``3 n`` floats, the rows ``A`` row-major in the first ``k1 n``.
+        r1: Out: 3 floats, the right-hand side in the first ``k1``.
+        y1: Out: ``y_1``.
+        st1: Level 1's working set, updated by the active-set solver.
+        mult: Multiplier scratch of the active-set solver (``n + 3``).
+        fast: Scratch of the closed form (:func:`_fast_workspace_size`).
+        rest: Workspace of the active-set solver.
+
+    Returns:
+        ``(k1, status)``: the number of rows (1 or 3) and the solver status (``SOLVED`` on success).
+    """
+    n = qd_max.shape[0]
+    nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    k1 = 1 if nv >= near_speed and nv > 0.0 else 3
+    if k1 == 1:
+        for i in range(n):
+            s = 0.0
+            for a in range(3):
+                s += v[a] * J[a, i]
+            M1[i] = s / nv * qd_max[i]
+        r1[0] = nv
+    else:
+        for a in range(3):
+            for i in range(n):
+                M1[a * n + i] = J[a, i] * qd_max[i]
+            r1[a] = v[a]
+    if k1 == 1 and one_row_box_ls(M1[0:n], r1[0], rho, lb, ub, y1, fast):
+        return k1, SOLVED
+    for i in range(n):
+        y1[i] = 0.0
+    A1 = M1[0 : k1 * n].reshape(k1, n)
+    empty = M1[0:0].reshape(0, n)
+    cap1 = default_max_iterations(n, 0)
+    s1, _ = bls_solve(A1, r1[0:k1], rho, ones, empty, r1[0:0], lb, ub, y1, st1, mult, cap1, rest)
+    return k1, s1
+
+
+@jit
+def _level2_rows(
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    qd_max: FloatArray,
+    beta: float,
+    radial_row: bool,
+    escaping: bool,
+    weight: float,
+    push: float,
+    esc: FloatArray,
+    M2: FloatArray,
+    r2: FloatArray,
+) -> int:
+    """Level 2's least-squares rows ``|M2 y - r2|^2``; returns their number ``k2``.
+
+    In order: the orientation, ``J_w D y ~ w`` (3 rows, rad/s); with the radial row at level 1 and
+    ``beta > 0`` the whole position task weighed by ``beta``, ``sqrt(beta) J_v D y ~ sqrt(beta) v`` (3 rows,
+    mm/s); while escaping, one row ``sqrt(mu) y_j ~ sqrt(mu) c s_j`` for each ``j`` in ``E`` (``mu``: ``weight``,
+    ``c``: ``push``, ``s_j = esc[j]``).
+
+    Args:
+        J: The ``6 x n`` Jacobian (:func:`_level1`).
+        v: Commanded linear velocity, mm/s.
+        w: Commanded angular velocity, rad/s.
+        qd_max: Velocity limits, ``D = diag(qd_max)``.
+        beta: ``position_weight``, (rad/s)^2 per (mm/s)^2.
+        radial_row: Level 1 is the radial row (``k1 = 1``).
+        escaping: An escape is under way.
+        weight: ``mu``, the escape terms' weight.
+        push: ``c``, the normalised inward speed.
+        esc: The escape directions ``s``.
+        M2: Out: ``(6 + n) n`` floats, the rows row-major in the first ``k2 n``.
+        r2: Out: ``6 + n`` floats, the right-hand side in the first ``k2``.
+    """
+    n = qd_max.shape[0]
+    with_position = radial_row and beta > 0.0
+    for a in range(3):
+        for i in range(n):
+            M2[a * n + i] = J[3 + a, i] * qd_max[i]
+        r2[a] = w[a]
+    row = 3
+    if with_position:
+        sb = math.sqrt(beta)
+        for a in range(3):
+            for i in range(n):
+                M2[(row + a) * n + i] = sb * J[a, i] * qd_max[i]
+            r2[row + a] = sb * v[a]
+        row += 3
+    if escaping:
+        sw = math.sqrt(weight)
+        for j in range(n):
+            if esc[j] != 0.0:
+                for i in range(n):
+                    M2[row * n + i] = 0.0
+                M2[row * n + j] = sw
+                r2[row] = sw * push * esc[j]
+                row += 1
+    return row
+
+
+@jit
+def _level2(
+    M2: FloatArray,
+    r2: FloatArray,
+    lam: float,
+    d2: FloatArray,
+    A1: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    escaping: bool,
+    y1: FloatArray,
+    lb2: FloatArray,
+    ub2: FloatArray,
+    b1: FloatArray,
+    y2: FloatArray,
+    st2: FloatArray,
+    mult: FloatArray,
+    fast: FloatArray,
+    rest: FloatArray,
+) -> int:
+    """Level 2 within level 1's optimal set; returns the solver status (``SOLVED``: ``y2`` finite, in the box).
+
+    First ``y_1`` is clipped into ``[lb, ub]``; while escaping it is scaled by ``1 / max_i |y_{1,i}|`` when
+    that exceeds 1 (and clipped again) and level 2's box is ``[max(lb, -1), min(ub, 1)]`` (within the
+    velocity limits, so that eq. (12) does not slow the escape down), else it is ``[lb, ub]``. Then, with
+    ``b_1 = A_1 y_1``,
+
+    ``y_2 = argmin_{lb2 <= y <= ub2, A_1 y = b_1} |M2 y - r2|^2 + lam sum_i d2_i y_i^2``:
+
+    the unbounded optimum (:func:`interior_eq_ls`, Cholesky) if it lies in the box, else the active-set
+    solver from ``y_1``, warm-started with ``st2``. A solved ``y_2`` with a non-finite entry is
+    ``NON_FINITE``; a solved one is clipped into the box (rounding).
+
+    Args:
+        M2: Level 2's rows, ``k2 x n`` (:func:`_level2_rows`).
+        r2: Their right-hand side, ``k2``.
+        lam: ``damping``, the weight on ``||D y||^2``.
+        d2: ``qd_max^2``.
+        A1: Level 1's rows, ``k1 x n``.
+        lb: Lower bounds of ``y``.
+        ub: Upper bounds of ``y``.
+        escaping: An escape is under way.
+        y1: Level 1's solution, clipped (and scaled) in place.
+        lb2: Out: level 2's lower bounds.
+        ub2: Out: level 2's upper bounds.
+        b1: Out: 3 floats, ``A_1 y_1`` in the first ``k1``.
+        y2: Out: ``y_2``.
+        st2: Level 2's working set, reset by the fast path, updated by the active-set solver.
+        mult: Multiplier scratch of the active-set solver.
+        fast: Scratch of :func:`interior_eq_ls`.
+        rest: Workspace of the active-set solver.
+    """
+    k1, n = A1.shape
+    top = 0.0
+    for i in range(n):
+        y1[i] = min(max(y1[i], lb[i]), ub[i])
+        top = max(top, abs(y1[i]))
+        lb2[i] = lb[i]
+        ub2[i] = ub[i]
+    if escaping:
+        if top > 1.0:
+            for i in range(n):
+                y1[i] = min(max(y1[i] / top, lb[i]), ub[i])
+        for i in range(n):
+            lb2[i] = max(lb[i], -1.0)
+            ub2[i] = min(ub[i], 1.0)
+    for i in range(n):
+        y2[i] = y1[i]
+    for a in range(k1):
+        s = 0.0
+        for i in range(n):
+            s += A1[a, i] * y1[i]
+        b1[a] = s
+    if interior_eq_ls(M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, fast):
+        s2 = SOLVED
+        st2[:] = 0.0
+    else:
+        for i in range(n):
+            y2[i] = y1[i]
+        s2, _ = bls_solve(M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, st2, mult, default_max_iterations(n, k1), rest)
+    if s2 == SOLVED:
+        for i in range(n):
+            if not math.isfinite(y2[i]):
+                s2 = NON_FINITE
+    if s2 == SOLVED:
+        for i in range(n):
+            y2[i] = min(max(y2[i], lb2[i]), ub2[i])
+    return s2
+
+
+@jit
+def _scaled_velocity(
+    q: FloatArray,
+    y: FloatArray,
+    qd_max: FloatArray,
+    hard: bool,
+    dt: float,
+    lower: FloatArray,
+    upper: FloatArray,
+    out: FloatArray,
+) -> float:
+    """``qd = D y`` into ``out``, scaled by eq. (12) unless ``hard``, then kept inside the limits; returns the scale.
+
+    Eq. (12): ``qd <- s qd`` with ``s = min(1, min_i qd_max_i / |qd_i|)`` (:func:`uniform_scale_kernel`), so
+    every ``|qd_i| <= qd_max_i`` and the direction is kept; ``s = 1`` with hard velocity limits (``y`` then
+    already within them). :func:`solvers.hqp._keep_inside` then corrects the rounding so that
+    ``q + dt qd`` is within ``[lower, upper]``.
+
+    Args:
+        q: Configuration (mm, rad).
+        y: The normalised velocity.
+        qd_max: Velocity limits (mm/s, rad/s).
+        hard: Velocity limits as bounds (no scaling).
+        dt: Time step, s.
+        lower: Lower position limits.
+        upper: Upper position limits.
+        out: Out: ``qd`` (mm/s, rad/s).
+    """
+    for i in range(y.shape[0]):
+        out[i] = y[i] * qd_max[i]
+    scale = 1.0
+    if not hard:
+        scale = uniform_scale_kernel(out, qd_max)
+        for i in range(y.shape[0]):
+            out[i] *= scale
+    _keep_inside(q, out, dt, lower, upper)
+    return scale
+
+
+@jit
+def _stall_update(
+    q: FloatArray,
+    J: FloatArray,
+    v: FloatArray,
+    w: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    y: FloatArray,
+    lb: FloatArray,
+    ub: FloatArray,
+    qd: FloatArray,
+    escaping: bool,
+    near: bool,
+    params: FloatArray,
+    state: FloatArray,
+    esc: FloatArray,
+    held: Any,
+) -> None:
+    """The held variables, the stall count and, after ``stall_after`` stalled steps, the start of an escape.
+
+    Variable ``i`` is *held* when ``y_i`` is on a bound (within ``ACTIVE_TOLERANCE``) and ``q_i`` within
+    ``zone (q_{i,max} - q_{i,min})`` of that position limit; ``s_i = +1`` at the lower limit, ``-1`` at the
+    upper one. Between escapes ``s`` (``esc``) records the candidates of the next escape. While an escape has
+    steps left nothing else changes; on the step it ends the stall count restarts at 0. Otherwise a step
+    *stalls* when some variable is held and ``min(v^T J_v qd / |v|^2, w^T J_w qd / |w|^2) < ratio``
+    (:func:`_achieved`; any other step resets the count to 0). After ``stall_after``
+    consecutive stalled steps an escape of ``max(1, floor(escape_steps grow^min(k, MAX_GROWTH)))`` steps
+    starts (``k``: escapes so far), of the candidates ``s``, or the feed sweep (:func:`_start_sweep`) when
+    level 1 is the whole position task (``near``) and ``0 <= sweep_variable < n``, ``sweep_fraction > 0``.
+
+    Args:
+        q: Configuration (mm, rad).
+        J: The ``6 x n`` Jacobian.
+        v: Commanded linear velocity, mm/s.
+        w: Commanded angular velocity, rad/s.
+        lower: Lower position limits.
+        upper: Upper position limits.
+        qd_max: Velocity limits (mm/s, rad/s).
+        dt: Time step, s.
+        y: The step's normalised velocity (level 2's or, on fallback, level 1's).
+        lb: Lower bounds of ``y``.
+        ub: Upper bounds of ``y``.
+        qd: The step, ``qd`` (mm/s, rad/s).
+        escaping: An escape was under way at this step.
+        near: Level 1 was the whole position task (``k1 = 3``).
+        params: The step's parameters (:func:`radial_velocity`).
+        state: The per-trial state, updated.
+        esc: The escape directions ``s``, updated between escapes.
+        held: Out: the held variables.
+    """
+    n = q.shape[0]
+    stall_after = params[_P_STALL_AFTER]
+    escape_steps = params[_P_ESCAPE_STEPS]
+    push = params[_P_PUSH]
+    ratio = params[_P_RATIO]
+    zone = params[_P_ZONE]
+    grow = params[_P_GROW]
+    sweep = int(params[_P_SWEEP_VARIABLE])
+    sweep_fraction = params[_P_SWEEP_FRACTION]
+    any_held = False
+    for i in range(n):
+        span = upper[i] - lower[i]
+        held[i] = False
+        esc_dir = 0.0
+        if math.isfinite(span):
+            if y[i] <= lb[i] + ACTIVE_TOLERANCE and q[i] - lower[i] <= zone * span:
+                held[i] = True
+                esc_dir = 1.0
+            elif y[i] >= ub[i] - ACTIVE_TOLERANCE and upper[i] - q[i] <= zone * span:
+                held[i] = True
+                esc_dir = -1.0
+        if held[i]:
+            any_held = True
+        if not escaping:
+            esc[i] = esc_dir  # the candidates of the next escape
+    if not (state[_S_ESCAPE_LEFT] <= 0.0):  # an escape goes on
+        return
+    state[_S_ESCAPE_LEFT] = 0.0
+    if escaping:
+        state[_S_STALL_COUNT] = 0.0
+    elif any_held and min(_achieved(J, 0, v, qd), _achieved(J, 3, w, qd)) < ratio:
+        state[_S_STALL_COUNT] += 1.0
+        if state[_S_STALL_COUNT] >= stall_after:
+            state[_S_STALL_COUNT] = 0.0
+            growth = min(state[_S_ESCAPES], float(MAX_GROWTH))
+            state[_S_ESCAPE_LEFT] = max(1.0, math.floor(escape_steps * grow**growth))
+            state[_S_ESCAPES] += 1.0
+            if near and 0 <= sweep < n and sweep_fraction > 0.0:
+                _start_sweep(q, lower, upper, qd_max, dt, push, sweep, sweep_fraction, state, esc)
+    else:
+        state[_S_STALL_COUNT] = 0.0
+
+
+@jit
+def _start_sweep(
+    q: FloatArray,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    push: float,
+    j: int,
+    fraction: float,
+    state: FloatArray,
+    esc: FloatArray,
+) -> None:
+    """Turn the escape just started into a feed sweep of variable ``j`` alone, if it can move.
+
+    Direction ``d = +1`` if ``q_j`` is below the middle of its range, else ``-1``, reversed on every other
+    sweep of the run (``state[_S_SWEEPS]`` odd); end value ``q_end = clip(q_j + d f (q_{j,max} - q_{j,min}),
+    q_{j,min}, q_{j,max})``. If ``(q_end - q_j) d > 0``: ``E = {j}`` with ``s_j = d``, the sweep recorded
+    (direction, end value, one more sweep) and the escape at least ``ceil(2 |q_end - q_j| / (c qd_max_j
+    dt))`` steps long, twice the time the push needs. Nothing changes for an infinite or empty range.
+
+    Args:
+        q: Configuration (mm, rad).
+        lower: Lower position limits.
+        upper: Upper position limits.
+        qd_max: Velocity limits (mm/s, rad/s).
+        dt: Time step, s.
+        push: ``c``, the normalised speed of the push.
+        j: The swept variable (``sweep_variable``), ``0 <= j < n``.
+        fraction: ``f``, ``sweep_fraction`` of the range.
+        state: The per-trial state, updated.
+        esc: The escape directions ``s``, updated.
+    """
+    span = upper[j] - lower[j]
+    if not (math.isfinite(span) and span > 0.0):
+        return
+    # toward the middle of the range first, then alternately away from and toward it
+    d = 1.0 if q[j] < 0.5 * (lower[j] + upper[j]) else -1.0
+    if state[_S_SWEEPS] % 2.0 == 1.0:
+        d = -d
+    end = min(max(q[j] + d * fraction * span, lower[j]), upper[j])
+    if (end - q[j]) * d > 0.0:  # the sweep alone: no held variable pushed
+        for i in range(q.shape[0]):
+            esc[i] = 0.0
+        esc[j] = d
+        state[_S_SWEEP_DIR] = d
+        state[_S_SWEEP_END] = end
+        state[_S_SWEEPS] += 1.0
+        need = 2.0 * abs(end - q[j]) / (push * qd_max[j] * dt)
+        state[_S_ESCAPE_LEFT] = max(state[_S_ESCAPE_LEFT], math.ceil(need))
+
+
+@jit
 def radial_velocity(
     q: FloatArray,
     J: FloatArray,
@@ -328,37 +909,33 @@ def radial_velocity(
 ) -> float:
     """One RPQ step (module docstring); returns the scale of eq. (12) applied (1 with hard velocity limits).
 
+    In order: the escape's progress (:func:`_escape_progress`), the box (:func:`_step_box`), level 1
+    (:func:`_level1`), level 2's rows and solution (:func:`_level2_rows`, :func:`_level2`; on a level-2
+    failure other than a too small workspace the step is level 1's, ``STEP_FALLBACK``), the velocity
+    (:func:`_scaled_velocity`) and the stall test (:func:`_stall_update`).
+
     ``params = (damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
     escape_fraction, sweep_variable, sweep_fraction)`` (:meth:`RadialQP.compiled_step`).
     ``state`` is the ABI state of :func:`radial_state_size` entries; on a failed level the step is NaN and
-    ``state[0]`` negative.
+    ``state[_S_STEP_CODE]`` negative.
     """
     n = q.shape[0]
-    lam = params[0]
-    rho = params[1]
-    beta = params[2]
-    hard = params[3] != 0.0
-    stall_after = params[4]
-    escape_steps = params[5]
-    push = params[6]
-    weight = params[7]
-    ratio = params[8]
-    zone = params[9]
-    grow = params[10]
-    near_speed = params[11]
-    escape_fraction = params[12]
-    sweep = int(params[13])
-    sweep_fraction = params[14]
+    lam = params[_P_DAMPING]
+    rho = params[_P_RHO]
+    beta = params[_P_BETA]
+    hard = params[_P_HARD] != 0.0
+    push = params[_P_PUSH]
+    weight = params[_P_WEIGHT]
+    near_speed = params[_P_NEAR_SPEED]
+    escape_fraction = params[_P_ESCAPE_FRACTION]
+    sweep = int(params[_P_SWEEP_VARIABLE])
     if ws.shape[0] < radial_workspace_size(n):
-        state[0] = STEP_LEVEL1_FAILED
-        state[4] = WORKSPACE_TOO_SMALL
-        for i in range(n):
-            out[i] = math.nan
-            held[i] = False
+        _failed_step(state, STEP_LEVEL1_FAILED, WORKSPACE_TOO_SMALL, out, held)
         return 1.0
-    esc = state[STATE_HEADER : STATE_HEADER + n]
-    st1 = state[STATE_HEADER + n : STATE_HEADER + 2 * n]
-    st2 = state[STATE_HEADER + 2 * n : STATE_HEADER + 3 * n]
+    esc = state[STATE_HEADER + _B_ESCAPE * n : STATE_HEADER + (_B_ESCAPE + 1) * n]
+    st1 = state[STATE_HEADER + _B_WORKING_SET_1 * n : STATE_HEADER + (_B_WORKING_SET_1 + 1) * n]
+    st2 = state[STATE_HEADER + _B_WORKING_SET_2 * n : STATE_HEADER + (_B_WORKING_SET_2 + 1) * n]
+    # the workspace (radial_workspace_size)
     o = 0
     lb = ws[o : o + n]
     o += n
@@ -378,231 +955,58 @@ def radial_velocity(
     o += n
     M1 = ws[o : o + 3 * n]
     o += 3 * n
-    escaping = state[2] > 0.0
-    if escaping:  # a variable past the middle of its range is recentred: stop pushing it
-        left = 0
-        for i in range(n):
-            if i == sweep and state[5] != 0.0:  # the sweep ends at its end value
-                if (q[i] - state[6]) * state[5] >= 0.0:
-                    esc[i] = 0.0
-                    state[5] = 0.0
-                else:
-                    left += 1
-            elif esc[i] != 0.0:
-                span = upper[i] - lower[i]
-                gone = (q[i] - lower[i]) if esc[i] > 0.0 else (upper[i] - q[i])
-                if gone >= escape_fraction * span:
-                    esc[i] = 0.0
-                else:
-                    left += 1
-        if left == 0:
-            state[2] = 0.0
-            state[5] = 0.0
-            escaping = False
-    # ----------------------------------------------------------------- the box and the level-1 row(s)
-    for i in range(n):
-        lo = (lower[i] - q[i]) / dt
-        hi = (upper[i] - q[i]) / dt
-        if hard:
-            lo = max(-qd_max[i], lo)
-            hi = min(qd_max[i], hi)
-        lb[i] = lo / qd_max[i]
-        ub[i] = hi / qd_max[i]
-        ones[i] = 1.0
-        d2[i] = qd_max[i] * qd_max[i]
-    nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    k1 = 1 if nv >= near_speed and nv > 0.0 else 3
     r1 = ws[o : o + 3]
     o += 3
-    if k1 == 1:
-        for i in range(n):
-            s = 0.0
-            for a in range(3):
-                s += v[a] * J[a, i]
-            M1[i] = s / nv * qd_max[i]
-        r1[0] = nv
-    else:
-        for a in range(3):
-            for i in range(n):
-                M1[a * n + i] = J[a, i] * qd_max[i]
-            r1[a] = v[a]
-    A1 = M1[0 : k1 * n].reshape(k1, n)
     mult = ws[o : o + n + 3]
     o += n + 3
-    # level 2 rows: orientation (3), the whole position task (3, when k1 = 1), escapes (n at most)
-    k2 = 3
-    if k1 == 1 and beta > 0.0:
-        k2 += 3
-    if escaping:
-        for i in range(n):
-            if esc[i] != 0.0:
-                k2 += 1
-    M2 = ws[o : o + k2 * n].reshape(k2, n)
+    M2 = ws[o : o + (6 + n) * n]
     o += (6 + n) * n
-    r2 = ws[o : o + k2]
+    r2 = ws[o : o + 6 + n]
     o += 6 + n
     b1 = ws[o : o + 3]
     o += 3
     fast = ws[o : o + _fast_workspace_size(n)]
     o += _fast_workspace_size(n)
     rest = ws[o:]
-    # ----------------------------------------------------------------- level 1
-    s1 = SOLVED
-    if not (k1 == 1 and one_row_box_ls(M1[0:n], r1[0], rho, lb, ub, y1, fast)):
-        for i in range(n):
-            y1[i] = 0.0
-        empty = M1[0:0].reshape(0, n)
-        cap1 = default_max_iterations(n, 0)
-        s1, _ = bls_solve(A1, r1[0:k1], rho, ones, empty, r1[0:0], lb, ub, y1, st1, mult, cap1, rest)
+    escaping = _escape_progress(q, lower, upper, escape_fraction, sweep, state, esc)
+    _step_box(q, lower, upper, qd_max, dt, hard, lb, ub, ones, d2)
+    k1, s1 = _level1(J, v, qd_max, near_speed, rho, lb, ub, ones, M1, r1, y1, st1, mult, fast, rest)
     if s1 != SOLVED:
         st1[:] = 0.0
         st2[:] = 0.0
-        state[0] = STEP_LEVEL1_FAILED
-        state[4] = s1
-        for i in range(n):
-            out[i] = math.nan
-            held[i] = False
+        _failed_step(state, STEP_LEVEL1_FAILED, s1, out, held)
         return 1.0
-    top = 0.0
-    for i in range(n):
-        y1[i] = min(max(y1[i], lb[i]), ub[i])
-        top = max(top, abs(y1[i]))
-        lb2[i] = lb[i]
-        ub2[i] = ub[i]
-    if escaping:  # level 2 within the velocity limits, so that eq. (12) does not slow the escape down
-        if top > 1.0:
-            for i in range(n):
-                y1[i] = min(max(y1[i] / top, lb[i]), ub[i])
-        for i in range(n):
-            lb2[i] = max(lb[i], -1.0)
-            ub2[i] = min(ub[i], 1.0)
-    for i in range(n):
-        y2[i] = y1[i]
-    # ----------------------------------------------------------------- level 2
-    for a in range(3):
-        for i in range(n):
-            M2[a, i] = J[3 + a, i] * qd_max[i]
-        r2[a] = w[a]
-    row = 3
-    if k1 == 1 and beta > 0.0:
-        sb = math.sqrt(beta)
-        for a in range(3):
-            for i in range(n):
-                M2[row + a, i] = sb * J[a, i] * qd_max[i]
-            r2[row + a] = sb * v[a]
-        row += 3
+    A1 = M1[0 : k1 * n].reshape(k1, n)
+    k2 = _level2_rows(J, v, w, qd_max, beta, k1 == 1, escaping, weight, push, esc, M2, r2)
     if escaping:
-        sw = math.sqrt(weight)
-        for j in range(n):
-            if esc[j] != 0.0:
-                for i in range(n):
-                    M2[row, i] = 0.0
-                M2[row, j] = sw
-                r2[row] = sw * push * esc[j]
-                row += 1
-        state[2] -= 1.0
-    for a in range(k1):
-        s = 0.0
-        for i in range(n):
-            s += A1[a, i] * y1[i]
-        b1[a] = s
-    if interior_eq_ls(M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, fast):
-        s2 = SOLVED
-        st2[:] = 0.0
-    else:
-        for i in range(n):
-            y2[i] = y1[i]
-        s2, _ = bls_solve(M2, r2, lam, d2, A1, b1[0:k1], lb2, ub2, y2, st2, mult, default_max_iterations(n, k1), rest)
+        state[_S_ESCAPE_LEFT] -= 1.0
+    M2k = M2[0 : k2 * n].reshape(k2, n)
+    s2 = _level2(M2k, r2[0:k2], lam, d2, A1, lb, ub, escaping, y1, lb2, ub2, b1, y2, st2, mult, fast, rest)
     code = STEP_OK
     y = y2
-    if s2 == SOLVED:
-        for i in range(n):
-            if not math.isfinite(y2[i]):
-                s2 = NON_FINITE
-    if s2 == SOLVED:
-        for i in range(n):
-            y2[i] = min(max(y2[i], lb2[i]), ub2[i])
-    elif s2 == WORKSPACE_TOO_SMALL:
-        state[0] = STEP_LEVEL2_FAILED
-        state[4] = s2
-        for i in range(n):
-            out[i] = math.nan
-            held[i] = False
+    if s2 == WORKSPACE_TOO_SMALL:
+        _failed_step(state, STEP_LEVEL2_FAILED, s2, out, held)
         return 1.0
-    else:  # iteration limit or non-finite: the level-1 solution
+    if s2 != SOLVED:  # iteration limit or non-finite: the level-1 solution
         code = STEP_FALLBACK
         y = y1
         st2[:] = 0.0
-    # ----------------------------------------------------------------- velocity, eq. (12), rounding
-    for i in range(n):
-        out[i] = y[i] * qd_max[i]
-    scale = 1.0
-    if not hard:
-        scale = uniform_scale_kernel(out, qd_max)
-        for i in range(n):
-            out[i] *= scale
-    _keep_inside(q, out, dt, lower, upper)
-    # ----------------------------------------------------------------- held variables and the stall test
-    any_held = False
-    for i in range(n):
-        span = upper[i] - lower[i]
-        held[i] = False
-        esc_dir = 0.0
-        if math.isfinite(span):
-            if y[i] <= lb[i] + ACTIVE_TOLERANCE and q[i] - lower[i] <= zone * span:
-                held[i] = True
-                esc_dir = 1.0
-            elif y[i] >= ub[i] - ACTIVE_TOLERANCE and upper[i] - q[i] <= zone * span:
-                held[i] = True
-                esc_dir = -1.0
-        if held[i]:
-            any_held = True
-        if not escaping:
-            esc[i] = esc_dir  # the candidates of the next escape
-    if state[2] <= 0.0:
-        state[2] = 0.0
-        if escaping:
-            state[1] = 0.0
-        elif any_held and min(_achieved(J, 0, v, out), _achieved(J, 3, w, out)) < ratio:
-            state[1] += 1.0
-            if state[1] >= stall_after:
-                state[1] = 0.0
-                growth = min(state[3], float(MAX_GROWTH))
-                state[2] = max(1.0, math.floor(escape_steps * grow**growth))
-                state[3] += 1.0
-                if k1 == 3 and 0 <= sweep < n and sweep_fraction > 0.0:
-                    span = upper[sweep] - lower[sweep]
-                    if math.isfinite(span) and span > 0.0:
-                        # toward the middle of the range first, then alternately away from and toward it
-                        d = 1.0 if q[sweep] < 0.5 * (lower[sweep] + upper[sweep]) else -1.0
-                        if state[7] % 2.0 == 1.0:
-                            d = -d
-                        end = min(max(q[sweep] + d * sweep_fraction * span, lower[sweep]), upper[sweep])
-                        if (end - q[sweep]) * d > 0.0:  # the sweep alone: no held variable pushed
-                            for i in range(n):
-                                esc[i] = 0.0
-                            esc[sweep] = d
-                            state[5] = d
-                            state[6] = end
-                            state[7] += 1.0
-                            need = 2.0 * abs(end - q[sweep]) / (push * qd_max[sweep] * dt)
-                            state[2] = max(state[2], math.ceil(need))
-        else:
-            state[1] = 0.0
-    state[0] = code
-    state[4] = 0.0 if code == STEP_OK else s2
+    scale = _scaled_velocity(q, y, qd_max, hard, dt, lower, upper, out)
+    _stall_update(q, J, v, w, lower, upper, qd_max, dt, y, lb, ub, out, escaping, k1 == 3, params, state, esc, held)
+    state[_S_STEP_CODE] = code
+    state[_S_SOLVER_STATUS] = 0.0 if code == STEP_OK else s2
     return scale
 
 
 def step_status(state: FloatArray) -> str:
     """Status text of a trial's last step from its state: ``"ok"``, ``"level2_fallback"`` or the failed level."""
-    code = int(state[0])
+    code = int(state[_S_STEP_CODE])
     if code == STEP_OK:
         return "ok"
     if code == STEP_FALLBACK:
         return "level2_fallback"
     level = 1 if code == STEP_LEVEL1_FAILED else 2
-    return f"radial: level {level}: {STATUS_TEXT[int(state[4])]}"
+    return f"radial: level {level}: {STATUS_TEXT[int(state[_S_SOLVER_STATUS])]}"
 
 
 def _state_entries(n: int) -> int:
