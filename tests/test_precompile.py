@@ -204,7 +204,8 @@ def test_reachable_bytecode_counts_the_function_and_each_compiled_helper_once() 
 
 def test_an_estimate_is_the_recorded_time_else_the_bytecode_else_the_untimed_default() -> None:
     assert pc.estimate_seconds(LOOP, {LOOP.name: 3.25}) == 3.25
-    assert pc.estimate_seconds(LOOP, {}) == pytest.approx(pc.SECONDS_PER_BYTECODE_BYTE * pc.reachable_bytecode(LOOP.python))
+    from_bytecode = pc.SECONDS_PER_BYTECODE_BYTE * pc.reachable_bytecode(LOOP.python)
+    assert pc.estimate_seconds(LOOP, {}) == pytest.approx(from_bytecode)
     assert pc.estimate_seconds(FakeKernel("m:a"), {}) == pc.UNTIMED_SECONDS
 
 

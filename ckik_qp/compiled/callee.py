@@ -11,11 +11,13 @@ the SNS step this was 7 of its 15 s of compilation.
 :func:`compile_for_callers` is the hook the :mod:`ckik_qp.compiled.jit`
 decorators give a dispatcher. While a compiled caller is being typed
 (:func:`typing_a_caller`), the helper it calls is compiled with numba's
-``no_compile`` flag: typed and lowered to LLVM IR, which the caller links and
-optimises once, but with no module optimisation and no machine code of its own
-(:class:`CalleeLibrary`). Its entry point is a :class:`CalleeEntry`: when Python
-calls the helper itself, or asks for its address, the helper is finished then
-(optimised and compiled), exactly as numba would have done up front. A helper
+``no_compile``, ``no_cpython_wrapper`` and ``no_cfunc_wrapper`` flags (those numba's
+own ``compile_subroutine`` gives its internal helpers): typed and lowered to LLVM
+IR, which the caller links and optimises once, but with no Python wrapper, no
+module optimisation and no machine code of its own (:class:`CalleeLibrary`). Its
+entry point is a :class:`CalleeEntry`: when Python calls the helper itself, it is
+compiled again then, as numba compiles any function Python calls; when a caller
+asks for its address, its module is optimised and compiled then. A helper
 compiled this way is not written to the cache on its own; its code is in the
 cache entry of every kernel that calls it.
 
@@ -110,9 +112,9 @@ class CalleeEntry:
 
     It stands in numba's overload table where a compiled function would be, and
     is the key under which callers find the helper's code. The first call (from
-    Python) materialises the library, makes numba's compiled wrapper, puts it in
-    the dispatcher's table (so later calls go straight to machine code) and calls
-    it.
+    Python) compiles the helper as numba compiles any function (with its Python
+    wrapper), which replaces this entry in the dispatcher's table (so later calls
+    go straight to machine code), and calls it.
     """
 
     def __init__(self, dispatcher: Any, args: tuple[Any, ...]) -> None:
