@@ -191,9 +191,44 @@ def test_a_script_without_a_main_guard_compiles_in_workers(tmp_path: Path, how: 
     assert report == {"compiled": ["plugin_a:step_a", "plugin_b:step_b"], "workers": 2, "cached_after": [True, True]}
 
 
-def test_longest_first_orders_by_estimate_and_keeps_the_order_of_ties() -> None:
-    assert pc.longest_first(["a", "b", "c", "d"], [1.0, 5.0, 3.0, 3.0]) == ["b", "c", "d", "a"]
-    assert pc.longest_first([], []) == []
+def _shared(x: float) -> float:
+    y = x
+    for k in range(10):
+        y = y * 0.5 + k * 0.25 - y * y * 1e-3 + (y - k) * 1e-2 + (y + k) * 2e-2 - (y * k) * 3e-2
+    return y
+
+
+_shared_jit = jit(_shared)
+
+
+def _uses_shared_a(x: float) -> float:
+    return _shared_jit(x) + 1.0
+
+
+def _uses_shared_b(x: float) -> float:
+    return _shared_jit(x) * 2.0
+
+
+def _alone(x: float) -> float:
+    return x - 3.0
+
+
+class KernelOf(FakeKernel):
+    def __init__(self, python) -> None:
+        super().__init__(f"m:{python.__name__}")
+        self.python = python
+
+
+def test_kernels_sharing_helpers_compile_in_one_group_with_the_shared_part_counted_once() -> None:
+    a, b, alone = KernelOf(_uses_shared_a), KernelOf(_uses_shared_b), KernelOf(_alone)
+    groups = pc.schedule([alone, a, b], {})
+    assert [g.names for g in groups] == [("m:_uses_shared_a", "m:_uses_shared_b"), ("m:_alone",)]
+    size = {k: pc.reachable_bytecode(k.python) for k in (a, b)}
+    unique = size[a] + size[b] - pc.reachable_bytecode(_shared)
+    assert groups[0].seconds == pytest.approx(pc.SECONDS_PER_BYTECODE_BYTE * unique)
+    # Recorded times are the estimates; a kernel without a Python function is a group of its own.
+    timed = pc.schedule([alone, FakeKernel("m:x")], {"m:_alone": 50.0})
+    assert [(g.names, g.seconds) for g in timed] == [(("m:_alone",), 50.0), (("m:x",), pc.UNTIMED_SECONDS)]
 
 
 def test_reachable_bytecode_counts_the_function_and_each_compiled_helper_once() -> None:

@@ -119,30 +119,34 @@ def _compile_by_name(name: str) -> tuple[str, float]:
     return name, time.perf_counter() - t0
 
 
-def reachable_bytecode(function: Callable[..., object]) -> int:
-    """Bytes of CPython bytecode numba types to compile ``function``: its own and its compiled helpers'.
+def reachable_functions(function: Callable[..., object]) -> dict[Callable[..., object], int]:
+    """The Python functions numba types to compile ``function``, each with its bytes of CPython bytecode.
 
-    Helpers are the numba dispatchers it names, directly or as attributes of a
-    module it names, followed through their own helpers; each counts once.
-    Nested functions (closures, generator bodies) count with their parent.
+    ``function`` itself and its compiled helpers: the numba dispatchers it names,
+    directly or as attributes of a module it names, followed through their own
+    helpers. Nested functions (closures, generator bodies) count with their parent.
     """
-    seen: set[Callable[..., object]] = set()
+    found: dict[Callable[..., object], int] = {}
     pending = [function]
-    total = 0
     while pending:
         fn = pending.pop()
-        if fn in seen:
+        if fn in found:
             continue
-        seen.add(fn)
+        found[fn] = 0
         module_globals = getattr(fn, "__globals__", {})
         for code in _code_objects(getattr(fn, "__code__", None)):
-            total += len(code.co_code)
+            found[fn] += len(code.co_code)
             for name in code.co_names:
-                found = module_globals.get(name)
-                named = [getattr(found, a, None) for a in code.co_names] if isinstance(found, ModuleType) else [found]
+                value = module_globals.get(name)
+                named = [getattr(value, a, None) for a in code.co_names] if isinstance(value, ModuleType) else [value]
                 helpers = (getattr(h, "py_func", None) for h in named)
                 pending += [h for h in helpers if callable(h)]
-    return total
+    return found
+
+
+def reachable_bytecode(function: Callable[..., object]) -> int:
+    """Bytes of CPython bytecode numba types to compile ``function`` (:func:`reachable_functions`), each once."""
+    return sum(reachable_functions(function).values())
 
 
 def _code_objects(code: CodeType | None) -> list[CodeType]:
@@ -167,41 +171,102 @@ def estimate_seconds(kernel: Compilable, recorded: dict[str, float]) -> float:
     return SECONDS_PER_BYTECODE_BYTE * reachable_bytecode(python) if callable(python) else UNTIMED_SECONDS
 
 
-def longest_first(names: Sequence[str], seconds: Sequence[float]) -> list[str]:
-    """``names`` by decreasing estimate; equal estimates keep their order."""
-    order = sorted(range(len(names)), key=lambda i: -seconds[i])
-    return [names[i] for i in order]
+#: Two kernels compile in the same worker when the helpers they share are at least this fraction
+#: of the larger one's bytecode: a second worker would type those helpers again. (Of the smaller
+#: one's, a small kernel sharing a little with a large one would pull the whole study into one group.)
+SHARED_FRACTION = 0.3
 
 
-def _compile_in_processes(names: Sequence[str], workers: int) -> dict[str, float]:
-    """Compile ``names`` in ``workers`` fresh interpreters, each taking the next name when it is free.
+@dataclass(frozen=True)
+class Group:
+    """Kernels to compile one after another in one worker (:func:`schedule`).
+
+    Attributes:
+        names: Their ``module:attribute`` names, in the order to compile them.
+        seconds: The estimated wall time of the group, s.
+    """
+
+    names: tuple[str, ...]
+    seconds: float
+
+
+def schedule(kernels: Sequence[Compilable], recorded: dict[str, float]) -> list[Group]:
+    """The kernels in groups to compile each in one worker, in the order to hand them out.
+
+    Kernels whose shared helpers (:func:`reachable_functions`) are at least
+    :data:`SHARED_FRACTION` of the larger one's bytecode are grouped, transitively:
+    in one process a helper is typed once, whoever calls it. A group's estimate is
+    the sum of its members' (:func:`estimate_seconds`) times the fraction of their
+    bytecode that is not shared within the group. Groups go longest first, and the
+    members of a group largest first; equal estimates keep the order given.
+    """
+    functions = [_functions_of(k) for k in kernels]
+    size = [sum(f.values()) for f in functions]
+    parent = list(range(len(kernels)))
+
+    def root(i: int) -> int:
+        while parent[i] != i:
+            i = parent[i]
+        return i
+
+    for i in range(len(kernels)):
+        for j in range(i):
+            shared = sum(b for f, b in functions[i].items() if f in functions[j])
+            if size[i] and size[j] and shared >= SHARED_FRACTION * max(size[i], size[j]):
+                parent[root(i)] = root(j)
+    seconds = [estimate_seconds(k, recorded) for k in kernels]
+    members: dict[int, list[int]] = {}
+    for i in range(len(kernels)):
+        members.setdefault(root(i), []).append(i)
+
+    def estimate(group: list[int]) -> float:
+        unique: dict[Callable[..., object], int] = {}
+        for i in group:
+            unique.update(functions[i])
+        total = sum(size[i] for i in group)
+        return sum(seconds[i] for i in group) * (sum(unique.values()) / total if total else 1.0)
+
+    groups = [
+        Group(tuple(kernels[i].name for i in sorted(g, key=lambda i: -seconds[i])), estimate(g))
+        for g in members.values()
+    ]
+    return sorted(groups, key=lambda g: -g.seconds)
+
+
+def _functions_of(kernel: Compilable) -> dict[Callable[..., object], int]:
+    """:func:`reachable_functions` of the kernel's Python function; empty when it exposes none."""
+    python = getattr(kernel, "python", None)
+    return reachable_functions(python) if callable(python) else {}
+
+
+def _compile_in_processes(groups: Sequence[Group], workers: int) -> dict[str, float]:
+    """Compile ``groups`` of names in ``workers`` fresh interpreters; the seconds each kernel took.
 
     The workers are ``python -m ckik_qp.compiled.precompile --serve``, started
     with this process's ``sys.path``: unlike ``multiprocessing``'s spawn, they do
     not import this process's main module, so a script that compiles without an
     ``if __name__ == "__main__":`` guard (or code read from standard input) works.
     Each reads one name per line and answers with one JSON line, ``{name: seconds}``
-    or ``{"failed": name}``. Handing out names one at a time, longest first, keeps
-    the workers busy to the end however wrong the estimates were. A name that
-    failed, or whose worker died, is missing from the result; the caller compiles
-    it in this process (where its error is raised).
-
-    Returns:
-        The seconds each compiled kernel took, by name.
+    or ``{"failed": name}``. A worker gets one name at a time: the next of its
+    group, else the first of the next group (:func:`schedule`), so the workers stay
+    busy to the end however wrong the estimates were. A name that failed, or whose
+    worker died, is missing from the result; the caller compiles it in this
+    process (where its error is raised).
     """
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([p for p in sys.path if p] + [env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    queue = list(names)
+    pending = [list(g.names) for g in groups if g.names]
     command = [sys.executable, "-m", "ckik_qp.compiled.precompile", "--serve"]
     procs = [
         subprocess.Popen(command, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-        for _ in range(min(workers, len(queue)))
+        for _ in range(min(workers, len(pending)))
     ]
+    current: dict[int, list[str]] = {}  # worker pid -> the rest of its group
     measured: dict[str, float] = {}
     with selectors.DefaultSelector() as selector:
         for p in procs:
             selector.register(cast(IO[str], p.stdout), selectors.EVENT_READ, p)
-            _hand_out(p, queue)
+            _hand_out(p, current, pending)
         while selector.get_map():
             for key, _ in selector.select():
                 p = key.data
@@ -209,27 +274,34 @@ def _compile_in_processes(names: Sequence[str], workers: int) -> dict[str, float
                 if not line:  # the worker ended: done, or died
                     selector.unregister(key.fileobj)
                     _close_input(p)
+                    if current.get(p.pid):
+                        pending.insert(0, current.pop(p.pid))  # the rest of its group, to another worker
                     continue
-                with contextlib.suppress(ValueError, TypeError):
+                with contextlib.suppress(ValueError, TypeError, AttributeError):
                     measured.update({str(k): float(v) for k, v in json.loads(line).items() if k != "failed"})
-                _hand_out(p, queue)
+                _hand_out(p, current, pending)
     for p in procs:
         p.wait()
     return measured
 
 
-def _hand_out(worker: subprocess.Popen[str], queue: list[str]) -> None:
-    """Give ``worker`` the next name of ``queue``, or close its input (it then ends) when none is left."""
-    if not queue:
-        _close_input(worker)
-        return
-    name = queue.pop(0)
+def _hand_out(worker: subprocess.Popen[str], current: dict[int, list[str]], pending: list[list[str]]) -> None:
+    """Give ``worker`` the next name of its group, else of the next pending group; else close its input."""
+    if not current.get(worker.pid):
+        if not pending:
+            current.pop(worker.pid, None)
+            _close_input(worker)
+            return
+        current[worker.pid] = pending.pop(0)
+    rest = current[worker.pid]
+    name = rest.pop(0)
     try:
         stdin = cast(IO[str], worker.stdin)
         stdin.write(name + "\n")
         stdin.flush()
-    except OSError:  # it died: another worker (or this process) takes the name
-        queue.insert(0, name)
+    except OSError:  # it died: the rest of its group goes to another worker (or this process)
+        pending.insert(0, [name, *rest])
+        current.pop(worker.pid, None)
 
 
 def _close_input(worker: subprocess.Popen[str]) -> None:
@@ -320,22 +392,20 @@ def precompile(
     local = [k for k in missing if k not in remote]
     processes = min(workers, len(remote)) if remote else 1
     recorded = recorded_times()
-    estimate = [estimate_seconds(k, recorded) for k in missing]
     if announce is not None:
         where = f"in {processes} processes" if processes > 1 else "in this process"
         names = ", ".join(short_name(k.name) for k in missing)
+        seconds = [g.seconds for g in schedule(missing, recorded)]
         announce(
             f"ckik: compiling {len(missing)} kernel{'s' if len(missing) > 1 else ''} ({names}) {where}, "
-            f"roughly {makespan(estimate, processes):.0f} s; later runs load them from the cache"
+            f"roughly {makespan(seconds, processes):.0f} s; later runs load them from the cache"
         )
     t0 = time.perf_counter()
     measured: dict[str, float] = {}
     done: list[str] = []
     if remote:
         # Fresh interpreters: numba and LLVM state are never shared across a fork.
-        remote_names = [k.name for k in remote]
-        seconds = [estimate_seconds(k, recorded) for k in remote]
-        measured = _compile_in_processes(longest_first(remote_names, seconds), processes)
+        measured = _compile_in_processes(schedule(remote, recorded), processes)
         done += [k.name for k in remote if k.name in measured]
         local += [k for k in remote if k.name not in measured]  # a failed worker: compile (and fail) here
         for k in remote:  # load what the workers compiled (milliseconds)
