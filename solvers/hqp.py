@@ -12,7 +12,8 @@ inside its limit,
 (:meth:`~ckik_qp.ik.strategy.StepProblem.step_bounds`):
 
 * level 1 (position):
-  :math:`\\dot q_1 = \\arg\\min_{l \\le \\dot q \\le u} \\|J_v \\dot q - v\\|^2 + \\rho \\|D^{-1} \\dot q\\|^2`;
+  :math:`\\dot q_1 = \\arg\\min_{l \\le \\dot q \\le u} \\|J_v \\dot q - v\\|^2 + \\rho \\|D^{-1} \\dot q\\|^2`
+  (``rho = 0`` by default: exact priority);
 * level 2 (orientation):
   :math:`\\dot q = \\arg\\min \\|J_\\omega \\dot q - \\omega\\|^2 + \\lambda \\|\\dot q\\|^2`
   s.t. :math:`l \\le \\dot q \\le u,\\; J_v \\dot q = J_v \\bar q_1`,
@@ -25,15 +26,23 @@ in the *normalised* velocity :math:`y = D^{-1} \\dot q` (dimensionless, in
 for first-order backends. The change of variables does not change the
 minimisers.
 
-``J_v`` is 3 x n, so without ``rho`` the level-1 optimum is a set, not a point:
-the position level is degenerate, and backends return different ``qd`` with the
-same ``J_v qd``. The small ``regularization`` ``rho`` (in (mm/s)^2, weighting the
-*normalised* velocity, so that a prismatic and a revolute variable are penalised alike)
-picks one element, makes level 1 strictly convex (condition number about
-``|J_v D|^2 / rho``, ~1e6 at the default: first-order backends then reach their
-tolerance) and shifts the position task by only ``O(rho / sigma^2)`` relative,
+**Exact priority (the default, ``regularization = 0``).** Level 1 is then the
+position-only bounded least-squares problem. ``J_v`` is 3 x n, so its optimum is
+a set, not a point, and backends return different ``qd``, but every element has
+the same ``J_v qd``; level 2 keeps that achieved velocity as an equality and so
+chooses the best orientation among *all* position-optimal velocities. The
+active-set solver (the default backend) meets the optimum to ~1e-12 of ``|v|``;
+the first-order and interior-point backends to their tolerances (docs/hqp.md).
+
+**The regularised form (``regularization = rho > 0``, e.g. 1e-2).** The weight
+``rho`` (in (mm/s)^2, on the *normalised* velocity, so that a prismatic and a
+revolute variable are penalised alike) picks one element of that set, makes
+level 1 strictly convex (condition number about ``|J_v D|^2 / rho``, ~1e6 at
+``1e-2``) and shifts the position task by ``O(rho / sigma^2)`` relative,
 ``sigma`` the smallest singular value of the free columns of ``J_v D``
-(~1e-5..1e-3 on the test problems; docs/hqp.md has the measurements). Level 2 keeps the *achieved* linear velocity,
+(~1e-5..1e-3 on the test problems; docs/hqp.md has the measurements). quadprog
+needs it (:attr:`~ckik_qp.qp.QPBackend.needs_definite_hessian`): it refuses
+``regularization = 0`` at construction with a message saying what to pass. Level 2 keeps the *achieved* linear velocity,
 ``J_v qd = J_v qbar_1``, where ``qbar_1`` is the level-1 solution clipped into the
 box: the equality then has an exactly feasible point, whatever tolerance the
 backend met. ``damping`` (``lambda``, on the plain ``||qd||^2`` as in eq. 11)
@@ -48,10 +57,8 @@ project's active-set solver from ``qbar_1``, which is exactly feasible
 ``Step.status`` is ``"level2_fallback"``, ``Step.info["fallback"]`` holds the
 backend status and ``Step.info["level2_rescue"]`` the active-set solver's; only
 if that fails too is the step ``qbar_1`` (the position task alone,
-``level2_rescue`` ``None``). ``regularization = 0`` gives exact priority (the
-position level is the position-only bounded least-squares optimum; level 2
-chooses among all its minimisers). A hard backend error (exception, non-convexity) at either
-level, and any failure at level 1 (a strictly convex QP over a non-empty box),
+``level2_rescue`` ``None``). A hard backend error (exception, non-convexity) at either
+level, and any failure at level 1 (a convex QP over a non-empty box),
 raises :class:`~ckik_qp.exceptions.QPError`; the loop ends the run with
 ``qp_failed``.
 
@@ -130,11 +137,11 @@ from ckik_qp.validation import BoolArray, FloatArray
 
 VELOCITY_MODES = ("hard", "scaled")
 
-#: Default level-1 weight ``rho`` on ``||qd / qd_max||^2``, (mm/s)^2. The condition number of level 1
-#: is then about ``|J_v D|^2 / rho`` ~ 1e6 on the paper's robot and the position task moves by
-#: ``O(rho / sigma^2)`` relative. With ``rho = 1e-4`` ProxQP and Clarabel already fail at level 1 on
-#: Table III #1 (``ckik bench --regularization 1e-4``; docs/hqp.md).
-DEFAULT_REGULARIZATION = 1e-2
+#: Default level-1 weight ``rho`` on ``||qd / qd_max||^2``, (mm/s)^2: 0, exact priority (the position
+#: level is the position-only bounded least-squares optimum). ``rho > 0`` is the regularised form
+#: (1e-2 was the default before issue 14: condition number of level 1 about ``|J_v D|^2 / rho`` ~ 1e6
+#: on the paper's robot, position task moved by ``O(rho / sigma^2)`` relative); quadprog needs it.
+DEFAULT_REGULARIZATION = 0.0
 
 #: Times a component is moved inward (the move doubling each time) before it is set to 0.
 _MAX_NUDGES = 4
@@ -616,8 +623,9 @@ class HQP(Strategy):
         regularization: ``rho >= 0``, level-1 weight on ``||qd / qd_max||^2``, (mm/s)^2. ``0`` gives
             exact priority: the position level is then the position-only bounded least-squares
             optimum, and level 2 chooses among all its minimisers (backends that need a definite
-            Hessian, :attr:`~ckik_qp.qp.QPBackend.needs_definite_hessian`, refuse it). The
-            default ``1e-2`` trades up to about 1e-5 |v| of position for conditioning.
+            Hessian, :attr:`~ckik_qp.qp.QPBackend.needs_definite_hessian`, refuse it with a
+            message naming a value to pass). The default is ``0``; ``rho > 0`` (e.g. ``1e-2``)
+            is the regularised form, which trades up to about 1e-5 |v| of position for conditioning.
         velocity_limits: ``"hard"`` (default): velocity limits are bounds of both QPs;
             ``"scaled"``: only position bounds in the QPs, then eq. (12).
     """
@@ -638,13 +646,15 @@ class HQP(Strategy):
         self.regularization = val.real("regularization", regularization, minimum=0.0)
         self.velocity_limits = val.choice("velocity_limits", velocity_limits, VELOCITY_MODES)
         if backend_class(self.backend).needs_definite_hessian:
-            for field, value in (("damping", damping), ("regularization", regularization)):
+            for field, value, example in (("damping", damping, "1e-6"), ("regularization", regularization, "1e-2")):
                 if value == 0:
+                    what = " (the default: exact priority)" if field == "regularization" else ""
                     raise InvalidInput(
                         field,
                         value,
-                        f"a {field} > 0 with backend {self.backend!r} (it needs a definite Hessian; "
-                        f"0 works with: {', '.join(semidefinite_backends())})",
+                        f"a {field} > 0 with backend {self.backend!r}: it needs a definite Hessian, so pass "
+                        f"{field} > 0, e.g. {field}={example}; {field} 0{what} works with: "
+                        f"{', '.join(semidefinite_backends())}",
                     )
         self._levels: tuple[QPBackend, QPBackend] | None = None
         self._state: FloatArray | None = None  # warm start of the fused step (backend "activeset")

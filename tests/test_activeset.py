@@ -291,11 +291,13 @@ def test_fused_step_equals_the_generic_layer_with_the_same_solver(name, mode):
 
 
 def test_fused_step_matches_the_other_backends_on_task_residuals():
-    for name, p in PROBLEMS.items():
-        fused = HQP(backend="activeset").compute(p)
-        for backend in ("daqp", "quadprog"):
-            other = HQP(backend=backend).compute(p)
-            np.testing.assert_allclose(p.jacobian @ fused.qd, p.jacobian @ other.qd, rtol=0, atol=1e-8, err_msg=name)
+    # daqp at the default (exact priority, a semi-definite level 1 that DAQP meets to its tolerance: measured
+    # 1.2e-8 on one_bound); quadprog needs a definite Hessian: the regularised form for both.
+    for backend, params, tol in (("daqp", {}, 1e-7), ("quadprog", {"regularization": 1e-2}, 1e-8)):
+        for name, p in PROBLEMS.items():
+            fused = HQP(backend="activeset", **params).compute(p)
+            other = HQP(backend=backend, **params).compute(p)
+            np.testing.assert_allclose(p.jacobian @ fused.qd, p.jacobian @ other.qd, rtol=0, atol=tol, err_msg=name)
 
 
 def test_fused_and_generic_agree_along_a_run_with_warm_starts():

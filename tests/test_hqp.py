@@ -6,17 +6,22 @@ backends are compared with the cvxpy reference on the *task residuals*
 ``J_v qd - v`` (mm/s) and ``J_w qd - w`` (rad/s), within :data:`RESIDUAL_TOL`
 (measured agreement on the shared problems, times ~10-50).
 
-HQP equals CRMRC and DRM only in the limit ``regularization, damping -> 0``:
-with ``rho`` and ``lambda`` the lexicographic solution moves by ``O(rho/sigma^2)``
-(``sigma`` the smallest singular value of the free columns of ``J_v D``), which
-on these problems is ~1e-3 relative at the defaults. Two kinds of test therefore:
+The default ``regularization`` is 0 (exact priority: the position level is the
+position-only bounded least-squares optimum; checked against scipy's BVLS at the
+end). The regularised form (``rho > 0``, here the former default
+:data:`REGULARISED`, ``rho = 1e-2``) has a unique level-1 point, so it is the one
+compared with closed forms. HQP equals CRMRC and DRM only in the limit
+``regularization, damping -> 0``: with ``rho`` and ``lambda`` the lexicographic
+solution moves by ``O(rho/sigma^2)`` (``sigma`` the smallest singular value of
+the free columns of ``J_v D``), which on these problems is ~1e-3 relative at
+``rho = 1e-2``. Two kinds of test therefore:
 
 * with small ``(rho, lambda)`` every backend's ``qd`` equals CRMRC's / DRM's to a
   state tolerance (``dt |qd_hqp - qd_ref| <= 2e-9`` mm or rad); smaller values
   still break particular backends (DAQP's proximal iterations for a nearly
   singular Hessian, ProxQP's and OSQP's iteration counts), larger ones leave the
   bias above the tolerance;
-* at the *default* ``(rho, lambda)`` every backend equals the exact regularised
+* at ``rho = 1e-2`` and the default ``lambda`` every backend equals the exact regularised
   lexicographic solution, computed here in closed form from the KKT systems,
   and that closed form is checked to tend to CRMRC's and DRM's answer as
   ``rho, lambda -> 0``.
@@ -51,13 +56,13 @@ BACKENDS = qpmod.installed_backends()
 REFERENCE = "cvxpy"
 PROBLEMS = qp_problems()
 
-#: Largest disagreement with the cvxpy reference on the task residuals (mm/s, rad/s) at the
-#: default parameters. Measured maxima over the shared problems: daqp 2e-10, quadprog 2e-10,
+#: Largest disagreement with the cvxpy reference on the task residuals (mm/s, rad/s) at
+#: :data:`REGULARISED`. Measured maxima over the shared problems: daqp 2e-10, quadprog 2e-10,
 #: activeset 2e-10, proxqp 1e-7, osqp 3e-7, clarabel 2e-7.
 RESIDUAL_TOL = {
     "daqp": 1e-8, "quadprog": 1e-8, "activeset": 1e-8, "proxqp": 2e-6, "osqp": 1e-5, "clarabel": 1e-5, "cvxpy": 0.0,
 }  # fmt: skip
-#: Largest ``|qd - closed form|`` (mm/s, rad/s) at the default parameters where no bound is active.
+#: Largest ``|qd - closed form|`` (mm/s, rad/s) at :data:`REGULARISED` where no bound is active.
 #: Measured: daqp/quadprog/activeset 1e-13, clarabel 5e-8, proxqp 5e-9, cvxpy 2e-6 (n = 8), osqp 2e-5 (n = 8).
 CLOSED_FORM_TOL = {
     "daqp": 1e-9, "quadprog": 1e-9, "activeset": 1e-9, "proxqp": 1e-6, "osqp": 1e-4, "clarabel": 1e-6, "cvxpy": 1e-5,
@@ -66,12 +71,19 @@ CLOSED_FORM_TOL = {
 SMALL_NO_BOUND = {"regularization": 1e-6, "damping": 1e-10}
 SMALL_WITH_BOUNDS = {"regularization": 1e-8, "damping": 1e-12}
 STATE_TOL = 2e-9  # mm or rad, on dt * qd
+#: The regularised form (the default before exact priority became it): a unique level-1 point.
+REGULARISED = {"regularization": 1e-2}
 
 
 def hqp(backend: str, **params) -> HQP:
     strategy = solvers.create({"name": "hqp", "backend": backend, **params})
     assert isinstance(strategy, HQP)
     return strategy
+
+
+def at_default(backend: str) -> dict[str, float]:
+    """The default parameters where the backend takes them, else (quadprog: definite Hessian) :data:`REGULARISED`."""
+    return REGULARISED if qpmod.backend_class(backend).needs_definite_hessian else {}
 
 
 def test_tolerance_tables_cover_the_installed_backends():
@@ -86,7 +98,7 @@ def test_registered_with_validated_parameters():
     assert s.parameters() == {
         "damping": 1e-6,
         "backend": qpmod.DEFAULT_BACKEND,
-        "regularization": 1e-2,
+        "regularization": 0.0,
         "velocity_limits": "hard",
     }
     with pytest.raises(InvalidInput, match=r"strategy\.backend: got 'gurobi', expected one of 'daqp', .*'cvxpy'"):
@@ -135,7 +147,7 @@ def test_built_problems_can_be_inspected_without_a_solver():
 # ----------------------------------------------------------------------------- cross-backend
 @pytest.fixture(scope="module")
 def reference_steps():
-    return {name: hqp(REFERENCE).compute(p) for name, p in PROBLEMS.items()}
+    return {name: hqp(REFERENCE, **REGULARISED).compute(p) for name, p in PROBLEMS.items()}
 
 
 @pytest.mark.parametrize("name", sorted(PROBLEMS))
@@ -143,7 +155,7 @@ def reference_steps():
 def test_backends_agree_with_cvxpy_on_task_residuals(backend, name, reference_steps):
     p = PROBLEMS[name]
     ref = reference_steps[name]
-    step = hqp(backend).compute(p)
+    step = hqp(backend, **REGULARISED).compute(p)
     tol = RESIDUAL_TOL[backend]
     np.testing.assert_allclose(p.Jv @ step.qd - p.v, p.Jv @ ref.qd - p.v, rtol=0, atol=tol + 1e-12)
     np.testing.assert_allclose(p.Jw @ step.qd - p.w, p.Jw @ ref.qd - p.w, rtol=0, atol=tol + 1e-12)
@@ -165,7 +177,7 @@ def test_the_shared_problems_are_what_they_claim(reference_steps):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_no_backend_violates_a_bound(backend, name):
     p = PROBLEMS[name]
-    h = hqp(backend)
+    h = hqp(backend, **at_default(backend))
     lo, hi = h.bounds(p)
     level1, level2 = h.levels
     qp1 = h.build_level1(p, lo, hi)
@@ -179,7 +191,7 @@ def test_no_backend_violates_a_bound(backend, name):
         assert s2.equality_residual <= level2.tolerance * qp2.equality_scale(s2.x)
     else:
         assert s2.kind is not QPStatus.ERROR, s2.status  # would be a QPError, not a fallback
-    step = hqp(backend).compute(p)
+    step = hqp(backend, **at_default(backend)).compute(p)
     q_next = integrate(p.q, step.qd, p.dt)
     assert np.all(q_next >= p.lower) and np.all(q_next <= p.upper)  # exactly, not within a tolerance
     assert np.all(np.abs(step.qd) <= p.qd_max * (1 + 1e-15))
@@ -219,7 +231,7 @@ def test_interior_hqp_equals_crmrc_and_drm_for_small_parameters(backend):
 @pytest.mark.parametrize("backend", BACKENDS)
 def test_interior_hqp_equals_the_exact_regularised_solution(backend, name):
     p = PROBLEMS[name]
-    h = hqp(backend)
+    h = hqp(backend, **REGULARISED)
     step = h.compute(p)
     assert not step.held.any() and not step.info["velocity_active"].any()
     exact = closed_form(p, h.regularization, h.damping)
@@ -256,8 +268,8 @@ def test_hqp_equals_drm_where_drms_dropped_set_is_the_active_set(backend, name):
     assert np.array_equal(step.held, drm.held) and not step.info["velocity_active"].any()
     assert step.status == "ok"
     assert np.abs(p.dt * (step.qd - drm.qd)).max() <= STATE_TOL
-    # At the defaults, HQP is the exact regularised solution on DRM's free set...
-    h = hqp(backend)
+    # At rho = 1e-2, HQP is the exact regularised solution on DRM's free set...
+    h = hqp(backend, **REGULARISED)
     exact = closed_form(p, h.regularization, h.damping, ~drm.held)
     np.testing.assert_allclose(h.compute(p).qd, exact, rtol=0, atol=10 * CLOSED_FORM_TOL[backend])
     # ...which tends to DRM's eq. (10) as the parameters vanish.
@@ -519,7 +531,8 @@ def test_the_loop_guard_never_acts_near_limits(name):
 def test_every_backend_stays_inside_on_a_table3_prefix(backend):
     robot = paper()
     start, goal = TABLE3["#2"]
-    res = solve(robot, hqp(backend), start, target_of(robot, goal), LoopSettings(max_iterations=120))
+    strategy = hqp(backend, **at_default(backend))
+    res = solve(robot, strategy, start, target_of(robot, goal), LoopSettings(max_iterations=120))
     assert res.failure in (None, Failure.MAX_ITERATIONS), res.status
     assert res.limit_violations == 0 and res.trace.position_error[-1] < res.trace.position_error[0]
 
@@ -606,20 +619,31 @@ def _position_gap(h: HQP, p) -> float:
     return float((np.linalg.norm(p.Jv @ h.compute(p).qd - p.v) - optimum) / np.linalg.norm(p.v))
 
 
-@pytest.mark.parametrize("backend", qpmod.semidefinite_backends())
-def test_regularization_zero_gives_the_position_only_optimum(backend):
-    """With rho = 0 the position level is the bounded least-squares optimum, to the backend's tolerance."""
+def test_the_default_hqp_meets_the_position_only_optimum_to_1e9():
+    """Issue 14 item 3: with no ``regularization`` given, the position level is the bounded least-squares
+    optimum to 1e-9 of ``|v|`` (exact priority is the default; with the former default 1e-2 this fails)."""
     robot, problems = _exactness_problems()
-    h = hqp(backend, regularization=0.0)
+    h = HQP()
+    h.reset(robot)
+    gaps = np.array([_position_gap(h, p) for p in problems])
+    assert gaps.max() <= 1e-9, gaps.max()
+
+
+@pytest.mark.parametrize("backend", qpmod.semidefinite_backends())
+def test_the_default_regularization_gives_the_position_only_optimum(backend):
+    """At the default rho = 0 the position level is the bounded least-squares optimum, to the backend's tolerance."""
+    robot, problems = _exactness_problems()
+    h = hqp(backend)
+    assert h.regularization == 0.0
     h.reset(robot)
     gaps = np.array([_position_gap(h, p) for p in problems])
     assert gaps.max() <= EXACT_PRIORITY_GAP[backend], (backend, gaps.max())
 
 
-def test_the_default_regularization_trades_position_for_conditioning():
-    """The regularised form is only approximately strict: the gap the exact form removes is real."""
+def test_the_regularised_form_trades_position_for_conditioning():
+    """The regularised form (rho = 1e-2) is only approximately strict: the gap the exact form removes is real."""
     robot, problems = _exactness_problems()
-    h = hqp(qpmod.DEFAULT_BACKEND)
+    h = hqp(qpmod.DEFAULT_BACKEND, **REGULARISED)
     h.reset(robot)
     gaps = np.array([_position_gap(h, p) for p in problems])
     assert (gaps > 1e-9).sum() >= 5 and gaps.max() < 1e-3
@@ -629,8 +653,7 @@ def test_the_default_regularization_trades_position_for_conditioning():
 def test_no_backend_loses_orientation_on_a_level2_it_cannot_solve(backend):
     """Fallback steps are the level-2 optimum: orientation as good as the fused active-set step's."""
     robot, problems = _exactness_problems()
-    exact = not qpmod.backend_class(backend).needs_definite_hessian
-    params = {"regularization": 0.0} if exact else {}  # the same level 1 for both
+    params = at_default(backend)  # the same level 1 for both
     h, fused = hqp(backend, **params), hqp(qpmod.DEFAULT_BACKEND, **params)
     h.reset(robot)
     fused.reset(robot)
@@ -645,9 +668,28 @@ def test_no_backend_loses_orientation_on_a_level2_it_cannot_solve(backend):
 def test_quadprog_refuses_exact_priority_and_names_the_backends_that_accept_it():
     if "quadprog" not in qpmod.installed_backends():
         pytest.skip("quadprog is not installed (extra 'backends')")
-    with pytest.raises(
-        InvalidInput,
-        match=r"regularization: got 0\.0, expected a regularization > 0 with backend "
-        r"'quadprog' \(it needs a definite Hessian; 0 works with: .*activeset",
-    ):
+    message = (
+        r"regularization: got 0\.0, expected a regularization > 0 with backend 'quadprog': it needs a definite "
+        r"Hessian, so pass regularization > 0, e\.g\. regularization=1e-2; regularization 0 \(the default: exact "
+        r"priority\) works with: .*activeset"
+    )
+    with pytest.raises(InvalidInput, match=message):
+        HQP(backend="quadprog")  # the default regularization, 0
+    with pytest.raises(InvalidInput, match=message):
         HQP(backend="quadprog", regularization=0.0)
+    with pytest.raises(InvalidInput, match=r"strategy\.regularization: got 0\.0, expected .* regularization=1e-2"):
+        solvers.create({"name": "hqp", "backend": "quadprog"})
+    assert HQP(backend="quadprog", **REGULARISED).regularization == 1e-2  # the regularised form is accepted
+
+
+def test_bench_reports_a_backend_that_refuses_the_default():
+    if "quadprog" not in qpmod.installed_backends():
+        pytest.skip("quadprog is not installed (extra 'backends')")
+    rows = bench_hqp(["quadprog"], max_iterations=5)
+    assert [(r.case, r.failure, r.converged, r.iterations) for r in rows] == [
+        ("#1", "refused", False, 0),
+        ("#2", "refused", False, 0),
+    ]
+    assert "pass regularization > 0, e.g. regularization=1e-2" in rows[0].status
+    rows = bench_hqp(["quadprog"], max_iterations=5, strategy_params=REGULARISED)
+    assert all(r.failure != "refused" and r.iterations == 5 for r in rows)

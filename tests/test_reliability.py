@@ -452,8 +452,9 @@ BAD_PYTHON: list[tuple[str, Thunk, str]] = [
     (
         "hqp-quadprog-exact-priority",
         lambda: solvers.HQP(backend="quadprog", regularization=0),
-        r"^regularization: got 0, expected a regularization > 0 with backend 'quadprog' \(it needs a definite "
-        r"Hessian; 0 works with: .*'?activeset",
+        r"^regularization: got 0, expected a regularization > 0 with backend 'quadprog': it needs a definite "
+        r"Hessian, so pass regularization > 0, e\.g\. regularization=1e-2; regularization 0 \(the default: "
+        r"exact priority\) works with: .*activeset",
     ),
     (
         "hqp-velocity-mode",

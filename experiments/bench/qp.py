@@ -10,7 +10,10 @@ solve times per level (from ``Step.info``; none for ``activeset``, whose fused
 step solves both levels in one compiled call), the loop's wall time per
 iteration (FK, Jacobian and twist included) and how often level 2 fell back.
 Each backend first runs 3 untimed iterations (loading compiled code and
-libraries). Figures depend on the machine and its load; no test asserts them.
+libraries). A backend the strategy refuses at the given parameters (quadprog,
+which needs a definite Hessian, at the default ``regularization`` 0) gets one
+row per case with failure ``"refused"`` and the message as its status. Figures
+depend on the machine and its load; no test asserts them.
 """
 
 from __future__ import annotations
@@ -24,10 +27,11 @@ from typing import Any
 
 import numpy as np
 
+from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.loop import solve
 from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
-from ckik_qp.qp import check_backend, installed_backends
+from ckik_qp.qp import backend_class, check_backend, installed_backends
 from experiments.config.cases import CaseFile, load_case_file
 from experiments.reports.tables import markdown_table
 from experiments.runner import config_path
@@ -44,7 +48,9 @@ class QPBenchRow:
         case: Case name.
         iterations: Loop iterations (updates) of the run.
         converged: Whether the run converged.
-        failure: The loop's failure reason, ``None`` when converged.
+        failure: The loop's failure reason, ``None`` when converged; ``"refused"`` when the strategy
+            does not take the parameters with this backend (quadprog at ``regularization`` 0, the
+            default: it needs a definite Hessian), with the message in ``status``.
         status: The last strategy/backend status of the run (the QP status on ``qp_failed``).
         median_us: Median wall time of one ``compute`` call (both levels and the
             strategy's own work), microseconds.
@@ -101,6 +107,12 @@ class _Timing:
         strategy.compute = timed  # type: ignore[method-assign]
 
 
+def _refused(backend: str, case: str, message: str) -> QPBenchRow:
+    """The row of a backend the strategy refuses at these parameters (nothing ran)."""
+    nan = float("nan")
+    return QPBenchRow(backend, case, 0, False, "refused", message, nan, nan, nan, nan, nan, 0, 0)
+
+
 def _us(values: Sequence[float], q: float = 0.5) -> float:
     if not values:
         return float("nan")
@@ -141,6 +153,13 @@ def bench_hqp(
     warm_up = LoopSettings(**{**settings.to_mapping(), "max_iterations": min(settings.max_iterations, 3)})
     for backend in names:
         params = {"damping": settings.damping, **(strategy_params or {}), "backend": backend}
+        try:
+            solvers.REGISTRY.create({"name": "hqp", **params}, field="hqp")
+        except InvalidInput as e:  # e.g. quadprog at the default regularization 0: it needs a definite Hessian
+            if not backend_class(backend).needs_definite_hessian:
+                raise
+            rows += [_refused(backend, case.name, str(e)) for case in cf.cases]
+            continue
         if cf.cases:  # load compiled code / libraries outside the timing (numba cache, cvxpy compilation)
             first = cf.cases[0]
             strategy = solvers.REGISTRY.create({"name": "hqp", **params}, field="hqp")

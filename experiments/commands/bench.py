@@ -146,6 +146,8 @@ def run(args: argparse.Namespace) -> int:
         )
         out["backends"] = [q.record() for q in qrows]
         text += ["## HQP per QP backend (Table III)", bench_table(qrows)]
+        refused = {q.backend: q.status for q in qrows if q.failure == "refused"}
+        text += [f"{b} refused: {message}" for b, message in refused.items()]
     if "batch" in sections:
         its = 1000 if args.max_iterations is None else args.max_iterations
         brows = batch_rows(names, sizes, max_iterations=its)

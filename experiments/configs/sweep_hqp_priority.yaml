@@ -1,10 +1,10 @@
-# HQP's position level regularised (the default, rho = 1e-2) against exact priority
-# (rho = 0: the position level is the position-only bounded least-squares optimum),
+# HQP's exact priority (the default, rho = 0: the position level is the position-only bounded
+# least-squares optimum) against the regularised position level (rho = 1e-2, named explicitly),
 # with hard velocity bounds and with eq. 12 scaling, on 300 uniform pairs, both theta_boundary settings.
 #   ckik sweep experiments/configs/sweep_hqp_priority.yaml --out runs/hqp_priority
 #   ckik table runs/hqp_priority --by theta_boundary,strategy
 name: hqp_priority
-description: hqp regularised vs exact priority, hard and scaled velocity limits, 300 uniform pairs
+description: hqp exact priority (default) vs regularised (rho 1e-2), hard and scaled velocity limits, 300 uniform pairs
 robot: paper
 settings:
   dt: 1.0e-3
@@ -16,10 +16,10 @@ settings:
   damping: 1.0e-6
   twist: saturated
 strategies:
-  - hqp
-  - {name: hqp, regularization: 0.0, label: hqp-exact}
+  - hqp                                                     # exact priority (the default)
+  - {name: hqp, regularization: 0.01, label: hqp-regularised}
   - {name: hqp, velocity_limits: scaled, label: hqp-scaled}
-  - {name: hqp, velocity_limits: scaled, regularization: 0.0, label: hqp-scaled-exact}
+  - {name: hqp, velocity_limits: scaled, regularization: 0.01, label: hqp-scaled-regularised}
 grid:
   settings.theta_boundary: [limit, reflect]
 sampler:

@@ -2,8 +2,10 @@
 
 quadprog has no reusable solver object and no warm start; qpsolvers turns the
 bounds into inequality rows. It needs a positive definite Hessian, so both
-levels of the hierarchical QP need a positive weight on ``||x||^2`` (the HQP
-strategy refuses ``damping = 0`` with this backend). As an active-set method it
+levels of the hierarchical QP need a positive weight on ``||x||^2``: the HQP
+strategy refuses ``damping = 0`` and ``regularization = 0`` (its default, exact
+priority) with this backend, asking for e.g. ``regularization = 1e-2`` (the
+regularised form). As an active-set method it
 meets active constraints exactly up to rounding; qpsolvers reports a failure
 only when quadprog finds the constraints inconsistent. No settings.
 Tolerance: 1e-9.
