@@ -113,7 +113,7 @@ from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit
 from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
-from ckik_qp.linalg.kernels import _cholesky, _cholesky_solve, uniform_scale_kernel
+from ckik_qp.linalg.kernels import cholesky_factor, cholesky_solve, uniform_scale_kernel
 from ckik_qp.qp.activeset import (
     NON_FINITE,
     SOLVED,
@@ -328,13 +328,13 @@ def interior_eq_ls(
         for a in range(k):
             gi += M[a, i] * r[a]
         g[i] = gi
-    if not _cholesky(H, n, 0.0, L):
+    if not cholesky_factor(H, n, 0.0, L):
         return False
-    _cholesky_solve(L, n, g, tmp, y0)
+    cholesky_solve(L, n, g, tmp, y0)
     for c in range(m):
         for i in range(n):
             col[i] = A[c, i]
-        _cholesky_solve(L, n, col, tmp, Y[c * n : c * n + n])
+        cholesky_solve(L, n, col, tmp, Y[c * n : c * n + n])
     for c in range(m):
         for e in range(m):
             t = 0.0
@@ -345,9 +345,9 @@ def interior_eq_ls(
         for i in range(n):
             t += A[c, i] * y0[i]
         rhs[c] = t
-    if not _cholesky(S, m, 0.0, L):
+    if not cholesky_factor(S, m, 0.0, L):
         return False
-    _cholesky_solve(L, m, rhs, tmp, col)
+    cholesky_solve(L, m, rhs, tmp, col)
     for i in range(n):
         t = y0[i]
         for c in range(m):

@@ -63,6 +63,13 @@ def _cholesky_solve(L: FloatArray, m: int, b: FloatArray, y: FloatArray, out: Fl
         out[i] = s / L[m * i + i]
 
 
+#: :func:`_cholesky` and :func:`_cholesky_solve` as called helpers, for callers that use them several
+#: times: numba types an inlined helper again at every call site (``interior_eq_ls`` of the radial
+#: strategy calls them five times). The same functions, so the same bits (without numba, the same objects).
+cholesky_factor = jit(getattr(_cholesky, "py_func", _cholesky))
+cholesky_solve = jit(getattr(_cholesky_solve, "py_func", _cholesky_solve))
+
+
 @jit
 def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: FloatArray) -> None:
     """Solve ``A x = b`` for a symmetric positive semi-definite ``A`` (m x m, ``m = len(b)``).
