@@ -247,9 +247,15 @@ def batch_throughput(
     repeats: int = 3,
     seed: int = 0,
     engine: str = "auto",
+    pairs: tuple[FloatArray, list[Target]] | None = None,
 ) -> BatchRow:
-    """Median per-trial-iteration time of :func:`ckik_qp.ik.batch.solve_batch` (``engine`` as there)."""
-    starts, targets = random_pairs(robot, batch, seed)
+    """Median per-trial-iteration time of :func:`ckik_qp.ik.batch.solve_batch` (``engine`` as there).
+
+    ``pairs``: the ``batch`` start/target pairs of :func:`random_pairs` for ``robot``, made once by
+    a caller that times several strategies on them (at batch 100 000 making them takes about 30 s
+    of Python, far more than the timed runs); ``None`` makes them here from ``seed``.
+    """
+    starts, targets = random_pairs(robot, batch, seed) if pairs is None else pairs
     s = LoopSettings(max_iterations=max_iterations)
     build = {k: v for k, v in spec.items() if k != "label"} if isinstance(spec, dict) else spec
     solve_batch(robot, lambda: solvers.create(build), starts[:2], targets[:2], s, engine=engine)  # compile/load
@@ -333,6 +339,8 @@ def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 10
     rounds, so that a change of the machine's load hits both alike.
     """
     rows = []
+    robot = paper()
+    pairs = {b: random_pairs(robot, b, 0) for b in sizes}
     for name in strategies:
         for b in sizes:
             per: dict[str, list[BatchRow]] = {"loop": [], "lanes": []}
@@ -341,11 +349,12 @@ def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 10
                     per[engine].append(
                         batch_throughput(
                             name,
-                            paper(),
+                            robot,
                             b,
                             max_iterations=max_iterations,
                             repeats=1 if b >= 1000 else 3,
                             engine=engine,
+                            pairs=pairs[b],
                         )
                     )
             for engine, runs in per.items():
@@ -359,8 +368,12 @@ def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 10
 def scaling_rows(strategies: list[str], segments: list[int], batch: int, max_iterations: int = 500) -> list[BatchRow]:
     """Batched per-trial-iteration time versus the number of segments (the compiled loop: the lanes
     engine supports one segment count only, :data:`ckik_qp.ik.lanes.SEGMENTS`)."""
+    robots = {k: chain_robot(k) for k in segments}
+    pairs = {k: random_pairs(robots[k], batch, 0) for k in segments}
     return [
-        batch_throughput(name, chain_robot(k), batch, max_iterations=max_iterations, repeats=1, engine="loop")
+        batch_throughput(
+            name, robots[k], batch, max_iterations=max_iterations, repeats=1, engine="loop", pairs=pairs[k]
+        )
         for name in strategies
         for k in segments
     ]
