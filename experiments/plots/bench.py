@@ -11,6 +11,7 @@ Each strategy has the look of :func:`experiments.identity.strategy_style`.
 
 from __future__ import annotations
 
+import textwrap
 from collections.abc import Sequence
 from pathlib import Path
 
@@ -43,7 +44,7 @@ def batch_figure(rows: Sequence[BatchRow], path: str | Path, title: str) -> Path
     for ax in (time_ax, memory_ax):
         ax.grid(True, which="both", alpha=0.3)
     time_ax.legend(frameon=False)
-    fig.suptitle(title)
+    fig.suptitle(_wrapped(title), fontsize="medium")
     return save(fig, path)
 
 
@@ -57,5 +58,10 @@ def scaling_figure(rows: Sequence[BatchRow], path: str | Path, title: str) -> Pa
     ax.set_xticks(sorted({r.segments for r in rows}))
     ax.grid(True, alpha=0.3)
     ax.legend(frameon=False)
-    fig.suptitle(title)
+    fig.suptitle(_wrapped(title), fontsize="medium")
     return save(fig, path)
+
+
+def _wrapped(title: str) -> str:
+    """``title`` on lines of at most 100 characters (a section heading can be longer than the figure)."""
+    return textwrap.fill(title, 100)
