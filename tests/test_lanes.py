@@ -13,7 +13,10 @@ from ckik_qp.compiled.jit import HAVE_NUMBA
 from ckik_qp.compiled.lanes import CAP
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.batch import BatchResult, solve_batch
-from ckik_qp.ik.engine import LANES_MIN_TRIALS
+from ckik_qp.ik.compiled_step import CompiledStep
+from ckik_qp.ik.engine import LANES_MIN_TRIALS, uses_lanes
+from ckik_qp.ik.lanes import STATE_ROWS
+from ckik_qp.ik.strategy import Strategy
 
 from .problems import ROBOTS, near_limit_pairs, random_configurations, random_pairs_half_at_limit
 
@@ -31,14 +34,14 @@ FIELDS = (
     "reflections",
 )
 
-#: The registered strategies whose compiled step has a lane kernel.
-LANE_STRATEGIES = [
-    n for n in solvers.available() if getattr(solvers.create(n).compiled_step(), "lanes", None) is not None
-]
+#: The registered strategies with a compiled step: each runs in the lanes engine, with its own lane
+#: kernel or lane by lane (``defer_all``).
+COMPILED = [n for n in solvers.available() if solvers.create(n).compiled_step() is not None]
+#: Those whose step has a lane kernel of its own.
+LANE_STRATEGIES = [n for n in COMPILED if solvers.create(n).compiled_step().lanes is not None]
 
 SPECS = [
-    "crmrc",
-    "drm",
+    *COMPILED,
     {"name": "crmrc", "scaling": False, "damping": 0.0},
     {"name": "drm", "damping": 0.0},
     {"name": "drm", "priority": "always", "damping": 1e-3},
@@ -136,7 +139,40 @@ def test_unsupported_runs_go_to_the_compiled_loop():
         *uniform_pairs(ROBOTS["paper"], 2, 42),
         LoopSettings(max_iterations=5),
     )
-    assert res.engine == "loop"
+    assert res.engine == "loop"  # fewer than LANES_MIN_TRIALS trials
+
+
+def test_every_compiled_strategys_state_fits_the_lanes_and_a_larger_one_goes_to_the_loop():
+    paper = ROBOTS["paper"]
+    for name in COMPILED:
+        step = solvers.create(name).compiled_step()
+        entries = step.kernel.state_entries(paper.n)
+        assert uses_lanes(paper, step, entries, follow=False, record=False), name
+    step = solvers.create("drm").compiled_step()
+    assert uses_lanes(paper, step, STATE_ROWS, follow=False, record=False)
+    assert not uses_lanes(paper, step, STATE_ROWS + 1, follow=False, record=False)
+
+
+@pytest.mark.parametrize("name", LANE_STRATEGIES)
+def test_a_lane_kernel_deferring_every_lane_gives_the_same_bits(name, monkeypatch):
+    """The engine's scalar path (``defer_all``) on steps that have lane kernels of their own."""
+    robot = ROBOTS["paper"]
+    starts, targets = uniform_pairs(robot, CAP + 9, seed=45)
+    settings = LoopSettings(max_iterations=400, theta_boundary="reflect")
+    own = solve_batch(robot, lambda: solvers.create(name), starts, targets, settings, engine="lanes")
+
+    def deferring() -> Strategy:
+        strategy = solvers.create(name)
+        step = strategy.compiled_step()
+        monkeypatch.setattr(strategy, "compiled_step", lambda: CompiledStep(step.kernel, step.params))
+        return strategy
+
+    deferred = solve_batch(robot, deferring, starts, targets, settings, engine="lanes")
+    assert deferred.engine == "lanes"
+    loop = solve_batch(robot, deferring, starts, targets, settings, engine="loop")
+    assert_same_bits(loop, deferred)
+    for field in FIELDS:
+        np.testing.assert_array_equal(_bits(getattr(own, field)), _bits(getattr(deferred, field)), err_msg=field)
 
 
 @pytest.mark.parametrize("count", [1, CAP, CAP + 1])
@@ -152,7 +188,7 @@ def test_auto_takes_the_lanes_engine_from_lanes_min_trials_on():
     robot = ROBOTS["paper"]
     starts, targets = uniform_pairs(robot, LANES_MIN_TRIALS, seed=61)
     settings = LoopSettings(max_iterations=50)
-    for name in LANE_STRATEGIES:
+    for name in COMPILED:
         make = lambda name=name: solvers.create(name)  # noqa: E731
         few = solve_batch(robot, make, starts[: LANES_MIN_TRIALS - 1], targets[: LANES_MIN_TRIALS - 1], settings)
         enough = solve_batch(robot, make, starts, targets, settings)

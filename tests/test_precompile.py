@@ -17,7 +17,7 @@ from ckik_qp.compiled.cache import cache_dir
 from ckik_qp.compiled.jit import HAVE_NUMBA, jit
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.ik.engine import LOOP, kernels_of
-from ckik_qp.ik.lanes import LANES
+from ckik_qp.ik.lanes import LANES, defer_all
 
 ROOT = Path(__file__).resolve().parent.parent
 
@@ -73,8 +73,8 @@ def test_kernels_of_lists_the_loop_once_and_each_compiled_step() -> None:
     strategies = [solvers.create(n) for n in solvers.available()] * 2
     steps = {s.compiled_step().kernel.name for s in strategies if s.compiled_step() is not None}
     compiled = [s.compiled_step() for s in strategies]
-    lane_kernels = {c.lanes.name for c in compiled if c is not None and c.lanes is not None}
-    assert lane_kernels  # some registered strategy has a lane kernel, or the second half checks nothing
+    lane_kernels = {c.lanes.name if c.lanes is not None else defer_all.name for c in compiled if c is not None}
+    assert defer_all.name in lane_kernels and len(lane_kernels) > 1  # own lane kernels, and the deferring one
     for lanes, expected in ((False, steps), (True, steps | lane_kernels | {LANES.name})):
         kernels = kernels_of(strategies, lanes=lanes)
         names = [k.name for k in kernels]

@@ -140,7 +140,7 @@ def solve_batch(
         settings: Loop settings (Sec. IV defaults).
         compiled: Use the compiled step when the strategy has one.
         engine: ``"auto"``, ``"loop"`` or ``"lanes"`` (:func:`ckik_qp.ik.engine.run_trials`):
-            whether a strategy with a lane kernel runs in the lanes engine (``"auto"``: from
+            whether a compiled strategy runs in the lanes engine (``"auto"``: from
             :data:`~ckik_qp.ik.engine.LANES_MIN_TRIALS` trials on); both give the same bits.
 
     Returns:

@@ -188,8 +188,9 @@ class CompiledStep:
         kernel: The step kernel.
         params: The parameters in the order the kernel reads them (floats; flags as 0/1).
         lanes: Optionally the same step as a lane kernel (:class:`ckik_qp.ik.lanes.LaneKernel`, the
-            same bits with trials side by side in SIMD lanes); batches the lanes engine supports then
-            run in it (:func:`ckik_qp.ik.engine.run_trials`).
+            same bits with trials side by side in SIMD lanes). Batches the lanes engine supports run
+            in it either way (:func:`ckik_qp.ik.engine.run_trials`); without a lane kernel the engine
+            runs ``kernel`` lane by lane, with the FK, Jacobian, twist and update vectorised.
     """
 
     kernel: StepKernel

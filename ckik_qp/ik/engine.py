@@ -288,7 +288,7 @@ def kernels_of(strategies: Iterable[Strategy], *, lanes: bool = False) -> list[C
 
     Args:
         strategies: The strategies of the runs.
-        lanes: Also the lanes engine and each step's lane kernel, for batches of at
+        lanes: Also the lanes engine and each step's lane kernel (:func:`lane_kernel_of`), for batches of at
             least :data:`LANES_MIN_TRIALS` trials (sweeps, benchmarks). They take
             about twice as long to compile as everything else together, so a
             command whose runs have one trial each leaves them out.
@@ -299,35 +299,46 @@ def kernels_of(strategies: Iterable[Strategy], *, lanes: bool = False) -> list[C
         if step is not None:
             kernels.setdefault(LOOP.name, LOOP)
             kernels.setdefault(step.kernel.name, step.kernel)
-            if lanes and step.lanes is not None:
+            if lanes:
                 from ckik_qp.ik.lanes import LANES
 
                 kernels.setdefault(LANES.name, LANES)
-                kernels.setdefault(step.lanes.name, step.lanes)
+                lane_kernel = lane_kernel_of(step)
+                kernels.setdefault(lane_kernel.name, lane_kernel)
     return list(kernels.values())
 
 
+def lane_kernel_of(step: CompiledStep) -> Any:
+    """The lane kernel the lanes engine runs ``step`` with: its own, else
+    :data:`~ckik_qp.ik.lanes.defer_all` (its scalar step, lane by lane)."""
+    from ckik_qp.ik import lanes
+
+    return step.lanes if step.lanes is not None else lanes.defer_all
+
+
 def lanes_runner(setup: Setup, step: CompiledStep) -> Callable[[], list[str]]:
-    """:func:`compiled_runner` for the lanes engine (:mod:`ckik_qp.ik.lanes`) and ``step.lanes``."""
+    """:func:`compiled_runner` for the lanes engine (:mod:`ckik_qp.ik.lanes`) and :func:`lane_kernel_of` ``step``."""
     from ckik_qp.ik import lanes
 
     kernel = step.kernel
     engine = lanes.LANES.function
-    function = step.lanes.function
+    function = lane_kernel_of(step).function
+    scalar = kernel.function
     params = step.parameter_array()
     S, I, H = lanes.lanes_arrays()
+    step_ws = np.empty(kernel.workspace_entries(lanes.N))
 
     def run() -> list[str]:
-        engine(function, params, setup.constants, setup.limits, setup.trials, S, I, H)
+        engine(function, scalar, params, setup.constants, setup.limits, setup.trials, S, I, H, step_ws)
         return [kernel.status_text(state) for state in setup.trials.step_state]
 
     return run
 
 
 def uses_lanes(robot: Robot, step: CompiledStep | None, state_entries: int, *, follow: bool, record: bool) -> bool:
-    """Whether a run of ``step`` can go to the lanes engine: the step has a lane kernel and the engine
+    """Whether a run of ``step`` can go to the lanes engine: the step is compiled and the engine
     supports the robot and the run (:func:`ckik_qp.ik.lanes.supports`)."""
-    if step is None or step.lanes is None or not HAVE_NUMBA:
+    if step is None or not HAVE_NUMBA:
         return False
     from ckik_qp.ik import lanes
 
@@ -495,11 +506,11 @@ def run_trials(
             :data:`~ckik_qp.ik.rules.RAISED` and the others still run (else the
             exception propagates).
         engine: For a compiled step: ``"auto"`` (the lanes engine of :mod:`ckik_qp.ik.lanes`
-            when the step has a lane kernel, the engine supports the run and there are at
-            least :data:`LANES_MIN_TRIALS` trials, else the compiled loop), ``"loop"``
-            (always the compiled loop) or ``"lanes"`` (the lanes engine whenever the step
-            has a lane kernel and the engine supports the run). Both engines give the same
-            bits; which one ran is :attr:`Outcome.engine`.
+            when the engine supports the run and there are at least :data:`LANES_MIN_TRIALS`
+            trials, else the compiled loop), ``"loop"`` (always the compiled loop) or
+            ``"lanes"`` (the lanes engine whenever it supports the run). A step without a
+            lane kernel of its own runs there lane by lane (:func:`lane_kernel_of`). Both
+            engines give the same bits; which one ran is :attr:`Outcome.engine`.
 
     Raises:
         InvalidInput: ``engine`` is not one of :data:`ENGINES`.

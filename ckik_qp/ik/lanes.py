@@ -13,7 +13,9 @@ running trials in one flat array ``S`` (row ``r`` of lane ``l`` at
    move the last lane into its place (swap-remove), so the running lanes stay
    a prefix ``0 .. nact - 1``;
 4. the strategy's *lane kernel* (:class:`LaneKernel`) computes every lane's
-   velocity in one call; lanes whose step failed or is not finite end;
+   velocity in one call, or defers lanes to the strategy's scalar step, which
+   the engine then runs lane by lane (:func:`_deferred_steps`); lanes whose step
+   failed or is not finite end;
 5. the guarded update, the reflections and the tallies, vectorised; back to 1.
 
 Each trial meets the operations of :func:`~ckik_qp.ik.rules.evaluate_trial` and
@@ -33,7 +35,17 @@ reads rows :data:`Q0` (``q``), :data:`J0` (``J[i, c]`` at ``J0 + N i + c``) and
 :data:`TW0` (``[v; w]``) of lanes ``0 .. nact - 1``, writes rows :data:`QD0`
 (``qd``), :data:`SCALE` and the status row :data:`STATE0` (as the scalar ABI's
 ``state[STATUS]``), and ``H[i * CAP + l]`` (``held``); rows :data:`WS0` ..
-``WS0 + WS_ROWS - 1`` are its scratch.
+``WS0 + WS_ROWS - 1`` are its scratch. Instead of computing a lane, it may set
+the lane's row :data:`DEFER` to 1 (the engine zeroes it before the call): the
+engine then runs the strategy's step of the compiled-step ABI
+(:mod:`ckik_qp.ik.compiled_step`) for that lane, on the lane's ``q``, ``J``,
+``[v; w]`` and state rows (the trial's state, :data:`STATE_ROWS` of them at
+most), which is the loop's call on the same inputs, so the same bits.
+
+A strategy whose step has no lane kernel runs with :data:`defer_all`, which
+defers every lane: its own computation (active sets, branches) runs as scalar
+code, lane after lane, while the FK, Jacobian, twist, stop tests and update of
+every lane run vectorised around it.
 """
 
 from __future__ import annotations
@@ -62,7 +74,10 @@ TW0 = J0 + 6 * N
 QD0 = TW0 + 6
 SCALE = QD0 + N
 STATE0 = SCALE + 1
-STATE_ROWS = 1
+#: Rows of a lane's step state: room for the state of every shipped strategy's step on a robot of
+#: :data:`SEGMENTS` segments (the largest, ``radial``'s, has 26 entries); a step whose state is
+#: larger runs in the compiled loop (:func:`supports`).
+STATE_ROWS = 32
 TP0 = STATE0 + STATE_ROWS
 TR0 = TP0 + 3
 PE = TR0 + 9
@@ -84,7 +99,8 @@ FIN = ER + 1
 WORST = FIN + 1
 MOVED = WORST + 1
 REFL = MOVED + 1
-WS0 = REFL + 1
+DEFER = REFL + 1  # 1: the engine runs the strategy's scalar step for this lane (:func:`_deferred_steps`)
+WS0 = DEFER + 1
 #: Scratch rows of a lane kernel.
 WS_ROWS = 16
 ROWS = WS0 + WS_ROWS
@@ -145,6 +161,22 @@ class LaneKernel:
 def lane_kernel(fn: Callable[..., None]) -> LaneKernel:
     """Decorator: declare a function with the lanes ABI as a strategy's lane kernel."""
     return LaneKernel(fn)
+
+
+@lane_kernel
+def defer_all(
+    nact: int,
+    S: FloatArray,
+    H: Any,
+    lower: FloatArray,
+    upper: FloatArray,
+    qd_max: FloatArray,
+    dt: float,
+    params: FloatArray,
+) -> None:
+    """The lane kernel of a step that has none of its own: every lane to the scalar step (row :data:`DEFER`)."""
+    for l in range(nact):
+        S[ix(DEFER, l)] = 1.0
 
 
 def supports(n_segments: int, state_entries: int, *, follow: bool, record: bool) -> bool:
@@ -459,6 +491,59 @@ def _codes(nact: int, c: Constants, S: FloatArray, I: Any) -> None:
         I[ix(I_CODE, l)] = code
 
 
+# ----------------------------------------------------------------- the step
+@jit_inline
+def _clear_deferrals(nact: int, S: FloatArray) -> None:
+    """Row :data:`DEFER` of every lane to 0, before the lane kernel runs."""
+    for l in range(nact):
+        S[ix(DEFER, l)] = 0.0
+
+
+@jit_inline
+def _deferred_steps(
+    nact: int,
+    scalar: Callable[..., float],
+    S: FloatArray,
+    H: Any,
+    lim: Limits,
+    dt: float,
+    params: FloatArray,
+    state: FloatArray,
+    ws: FloatArray,
+) -> None:
+    """The scalar step of every lane whose row :data:`DEFER` is set, as the compiled loop calls it.
+
+    The lane's ``q``, ``J``, ``[v; w]`` and state are copied into arrays of the
+    compiled-step ABI's shapes (``state`` has the trial's entries), the step runs,
+    and ``qd``, ``held``, the scale and the state go back into the lane.
+    """
+    q = np.empty(N)
+    J = np.empty((6, N))
+    v = np.empty(3)
+    w = np.empty(3)
+    qd = np.empty(N)
+    held = np.empty(N, np.bool_)
+    for l in range(nact):
+        if S[ix(DEFER, l)] == 0.0:
+            continue
+        for i in range(N):
+            q[i] = S[ix(Q0 + i, l)]
+        for i in range(6):
+            for c in range(N):
+                J[i, c] = S[ix(J0 + N * i + c, l)]
+        for i in range(3):
+            v[i] = S[ix(TW0 + i, l)]
+            w[i] = S[ix(TW0 + 3 + i, l)]
+        for i in range(state.shape[0]):
+            state[i] = S[ix(STATE0 + i, l)]
+        S[ix(SCALE, l)] = scalar(q, J, v, w, lim.lower, lim.upper, lim.qd_max, dt, params, state, ws, qd, held)
+        for i in range(state.shape[0]):
+            S[ix(STATE0 + i, l)] = state[i]
+        for i in range(N):
+            S[ix(QD0 + i, l)] = qd[i]
+            H[ix(i, l)] = held[i]
+
+
 # ----------------------------------------------------------------- the update
 @jit_inline
 def _check_steps(nact: int, S: FloatArray, I: Any) -> None:
@@ -541,6 +626,7 @@ def _tallies(nact: int, c: Constants, S: FloatArray, I: Any) -> None:
 # ----------------------------------------------------------------- the engine
 def _lanes_loop_py(
     step: Callable[..., None],
+    scalar: Callable[..., float],
     params: FloatArray,
     c: Constants,
     lim: Limits,
@@ -548,9 +634,15 @@ def _lanes_loop_py(
     S: FloatArray,
     I: Any,
     H: Any,
+    step_ws: FloatArray,
 ) -> None:
-    """Run every trial of ``tr`` whose outcome is still ``RUNNING`` to its end, in lanes."""
+    """Run every trial of ``tr`` whose outcome is still ``RUNNING`` to its end, in lanes.
+
+    ``step`` is the lane kernel, ``scalar`` the same strategy's step of the
+    compiled-step ABI (for the lanes ``step`` defers) and ``step_ws`` its workspace.
+    """
     B = tr.q.shape[0]
+    state = np.empty(tr.step_state.shape[1])
     L0 = lim.lengths[0]
     L1 = lim.lengths[1]
     O0 = lim.offsets[0]
@@ -575,7 +667,9 @@ def _lanes_loop_py(
         nact = _compact(tr, S, I, H, nact)
         if nact == 0:
             continue
+        _clear_deferrals(nact, S)
         step(nact, S, H, lim.lower, lim.upper, lim.qd_max, c.dt, params)
+        _deferred_steps(nact, scalar, S, H, lim, c.dt, params, state, step_ws)
         _check_steps(nact, S, I)
         nact = _compact(tr, S, I, H, nact)
         _guard(nact, S, c.dt, lim, c.reflect)
@@ -600,15 +694,18 @@ class LanesLoop:
 
     @staticmethod
     def signature() -> Any:
-        """The numba signature: the lane kernel, its parameters, the run structures, the lanes arrays."""
+        """The numba signature: the lane kernel and the scalar step, their parameters, the run structures,
+        the lanes arrays and the scalar step's workspace."""
         from numba import types
 
+        from ckik_qp.ik.compiled_step import step_signature
         from ckik_qp.ik.engine import LoopKernel
 
         loop = LoopKernel.signature()
         c, lim, tr = loop.args[2], loop.args[3], loop.args[4]
         return types.void(
             types.FunctionType(lanes_signature()),
+            types.FunctionType(step_signature()),
             types.float64[::1],
             c,
             lim,
@@ -616,6 +713,7 @@ class LanesLoop:
             types.float64[::1],
             types.int64[::1],
             types.boolean[::1],
+            types.float64[::1],
         )
 
     @property

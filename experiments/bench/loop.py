@@ -333,10 +333,11 @@ def latency_table(rows: list[LatencyRow]) -> str:
 def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 1000, rounds: int = 3) -> list[BatchRow]:
     """Batched per-trial-iteration time for each strategy and batch size (paper robot), for both engines.
 
-    Each strategy runs in the compiled loop and, when it has a lane kernel, in the lanes
-    engine: ``rounds`` interleaved rounds (loop, lanes, loop, lanes, ...; one repeat each
-    at batch 1000 and above, three below), and each row holds the median of its engine's
-    rounds, so that a change of the machine's load hits both alike.
+    Each strategy runs in the compiled loop and in the lanes engine (when it supports the
+    robot; a step without a lane kernel runs there lane by lane): ``rounds`` interleaved
+    rounds (loop, lanes, loop, lanes, ...; one repeat each at batch 1000 and above, three
+    below), and each row holds the median of its engine's rounds, so that a change of the
+    machine's load hits both alike.
     """
     rows = []
     robot = paper()
@@ -359,7 +360,7 @@ def batch_rows(strategies: list[str], sizes: list[int], max_iterations: int = 10
                     )
             for engine, runs in per.items():
                 if engine == "lanes" and runs[0].engine != "lanes":
-                    continue  # no lane kernel: the loop ran again
+                    continue  # the lanes engine does not support the run: the loop ran again
                 times = [r.us_per_trial_iteration for r in runs]
                 rows.append(replace(runs[0], us_per_trial_iteration=statistics.median(times)))
     return rows

@@ -10,8 +10,9 @@ Sections (``--section``, repeatable; default all):
 * ``backends``: the HQP strategy per QP backend (:mod:`experiments.bench.qp`;
   ``--backend``, ``--casefile``, ``--max-iterations``, ``--regularization`` apply);
 * ``batch``: batched engines, microseconds per trial-iteration at several
-  batch sizes (``--batch``): the compiled loop and, for strategies with a lane
-  kernel, the lanes engine (rows ``NAME-lanes``), interleaved in the same run;
+  batch sizes (``--batch``): the compiled loop and the lanes engine (rows
+  ``NAME-lanes``; a strategy without a lane kernel runs its step there lane by
+  lane), interleaved in the same run;
 * ``scaling``: the same at batch 1000 versus the number of segments (1, 2, 3, 5);
 * ``control``: :class:`ckik_qp.Controller` stepping from Python against the compiled
   loop on the same iterations (:mod:`experiments.bench.control`), and the one-shot
