@@ -43,7 +43,7 @@ from typing import Any
 
 import numpy as np
 
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit_noalloc
 from ckik_qp.validation import FloatArray
 
 #: Singular values of a task Jacobian (projected or not) at or below this fraction
@@ -71,13 +71,13 @@ JACOBI_NEGLIGIBLE = 1e-32
 JACOBI_SWEEPS = 60
 
 
-@jit
+@jit_noalloc
 def sns_workspace_size(n: int) -> int:
     """Float workspace entries :func:`sns_velocity` needs for ``n`` variables."""
     return 8 * n * n + 18 * n + 6
 
 
-@jit
+@jit_noalloc
 def spacing(x: float) -> float:
     """``np.spacing(x)``: the distance from ``x`` to the next float away from 0."""
     if x >= 0.0:
@@ -85,7 +85,7 @@ def spacing(x: float) -> float:
     return float(np.nextafter(x, -np.inf) - x)
 
 
-@jit
+@jit_noalloc
 def safe_bounds(
     q: FloatArray, lower: FloatArray, upper: FloatArray, qd_max: FloatArray, dt: float, lo: FloatArray, hi: FloatArray
 ) -> None:
@@ -124,7 +124,7 @@ def safe_bounds(
         hi[i] = high
 
 
-@jit
+@jit_noalloc
 def rotate_rows(X: FloatArray, k: int, L: int, V: FloatArray) -> None:
     """One-sided Jacobi: make rows ``0..k-1`` of ``X[:, :L]`` mutually orthogonal.
 
@@ -178,7 +178,7 @@ def rotate_rows(X: FloatArray, k: int, L: int, V: FloatArray) -> None:
             break
 
 
-@jit
+@jit_noalloc
 def small_svd(
     A: FloatArray,
     m: int,
@@ -234,7 +234,7 @@ def small_svd(
     return r
 
 
-@jit
+@jit_noalloc
 def complement_inplace(
     M: FloatArray, rows: int, L: int, vecs: FloatArray, cnt: int, W: FloatArray, u: FloatArray
 ) -> int:
@@ -286,7 +286,7 @@ def complement_inplace(
     return L - cnt
 
 
-@jit
+@jit_noalloc
 def _select_free(Zbar: FloatArray, sat: FloatArray) -> int:
     """``Zbar = I[:, ~sat]`` (the first task's basis); returns its column count."""
     n = sat.shape[0]
@@ -301,7 +301,7 @@ def _select_free(Zbar: FloatArray, sat: FloatArray) -> int:
     return r
 
 
-@jit
+@jit_noalloc
 def _task_solve(
     Zbar: FloatArray,
     r: int,
@@ -331,7 +331,7 @@ def _task_solve(
         out[i] = s
 
 
-@jit
+@jit_noalloc
 def _pass_scratch(ws: FloatArray, n: int) -> tuple[FloatArray, ...]:
     """Carve :func:`sns_pass`'s scratch arrays out of ``ws`` (views, no allocation).
 
@@ -394,7 +394,7 @@ def _pass_scratch(ws: FloatArray, n: int) -> tuple[FloatArray, ...]:
     return sat, qN, qt, a, b, qd, best_a, best_b, best_sat, smax, y, u, sig, rhs, gain, Zbar, A, X, V, U, Vr, W
 
 
-@jit
+@jit_noalloc
 def _rank_cutoff(J: FloatArray, r0: int, m: int) -> float:
     """The rank cut-off of the task: ``RANK_RTOL`` times the Frobenius norm of ``J_k``.
 
@@ -420,7 +420,7 @@ def _rank_cutoff(J: FloatArray, r0: int, m: int) -> float:
     return RANK_RTOL * math.sqrt(nrm2)
 
 
-@jit
+@jit_noalloc
 def _start_saturation(fixed: FloatArray, qd_prev: FloatArray, sat: FloatArray, qN: FloatArray, qt: FloatArray) -> bool:
     """Step 1: the initial saturated set ``S`` (``W_k = I`` but for the ``fixed`` joints).
 
@@ -448,7 +448,7 @@ def _start_saturation(fixed: FloatArray, qd_prev: FloatArray, sat: FloatArray, q
     return any_sat
 
 
-@jit
+@jit_noalloc
 def _copy_basis(Z: FloatArray, rz: int, Zbar: FloatArray) -> int:
     """``Zbar[:, :rz] = Z[:, :rz]``: ``P_bar = P_{k-1}`` when nothing is saturated.
 
@@ -461,7 +461,7 @@ def _copy_basis(Z: FloatArray, rz: int, Zbar: FloatArray) -> int:
     return rz
 
 
-@jit
+@jit_noalloc
 def _exclude_saturated(
     Z: FloatArray,
     rz: int,
@@ -519,7 +519,7 @@ def _exclude_saturated(
     return complement_inplace(Zbar, n, rz, Vr, cnt, W, u)
 
 
-@jit
+@jit_noalloc
 def _svd_on_remaining(
     J: FloatArray,
     r0: int,
@@ -561,7 +561,7 @@ def _svd_on_remaining(
     return small_svd(A, m, r, sig, U, Vr, X, V)
 
 
-@jit
+@jit_noalloc
 def _numerical_rank(sig: FloatArray, p: int, cut: float) -> int:
     """``rank(J_k P_bar)``: the number of singular values ``sig[:p]`` above ``cut``.
 
@@ -574,7 +574,7 @@ def _numerical_rank(sig: FloatArray, p: int, cut: float) -> int:
     return rank
 
 
-@jit
+@jit_noalloc
 def _task_null_basis(
     n: int,
     sig: FloatArray,
@@ -616,7 +616,7 @@ def _task_null_basis(
     return complement_inplace(Znull, n, n, X, cnt, W, u)
 
 
-@jit
+@jit_noalloc
 def _damped_gains(sig: FloatArray, p: int, cut: float, damping: float, gain: FloatArray) -> None:
     """The gains of the damped pseudoinverse of eq. (11) through the SVD.
 
@@ -641,7 +641,7 @@ def _damped_gains(sig: FloatArray, p: int, cut: float, damping: float, gain: Flo
         gain[k] = sk / (sk * sk + damping) if keep else 0.0
 
 
-@jit
+@jit_noalloc
 def _task_terms(
     J: FloatArray,
     r0: int,
@@ -694,7 +694,7 @@ def _task_terms(
         b[i] = qt[i] + b[i]
 
 
-@jit
+@jit_noalloc
 def _hold_saturated(sat: FloatArray, qN: FloatArray, a: FloatArray, b: FloatArray, qd: FloatArray) -> None:
     """Keep the saturated joints at their saturated velocities and form ``qd(1)``.
 
@@ -716,13 +716,13 @@ def _hold_saturated(sat: FloatArray, qN: FloatArray, a: FloatArray, b: FloatArra
         qd[i] = a[i] + b[i]
 
 
-@jit
+@jit_noalloc
 def _outside_box(v: float, lo: float, hi: float, tol: float) -> bool:
     """Whether one joint's velocity ``v`` leaves its box by more than ``tol``: ``v > hi + tol or v < lo - tol``."""
     return v > hi + tol or v < lo - tol
 
 
-@jit
+@jit_noalloc
 def _violates_box(qd: FloatArray, sat: FloatArray, lo: FloatArray, hi: FloatArray, tol: FloatArray) -> bool:
     """Step 3, the box test: whether a free joint (``i`` not in ``S``) of ``qd`` is outside the box.
 
@@ -745,7 +745,7 @@ def _violates_box(qd: FloatArray, sat: FloatArray, lo: FloatArray, hi: FloatArra
     return violating
 
 
-@jit
+@jit_noalloc
 def _scale_intervals(
     a: FloatArray, b: FloatArray, lo: FloatArray, hi: FloatArray, sat: FloatArray, smax: FloatArray
 ) -> tuple[float, float]:
@@ -804,7 +804,7 @@ def _scale_intervals(
     return lo_s, hi_s
 
 
-@jit
+@jit_noalloc
 def _task_scaling_factor(lo_s: float, hi_s: float) -> tuple[bool, float]:
     """Step 4, the task scaling factor: the largest feasible ``s`` in ``[0, 1]``.
 
@@ -826,7 +826,7 @@ def _task_scaling_factor(lo_s: float, hi_s: float) -> tuple[bool, float]:
     return True, min(hi_s, 1.0)
 
 
-@jit
+@jit_noalloc
 def _store_best(
     a: FloatArray, b: FloatArray, sat: FloatArray, best_a: FloatArray, best_b: FloatArray, best_sat: FloatArray
 ) -> None:
@@ -837,7 +837,7 @@ def _store_best(
         best_sat[i] = sat[i]
 
 
-@jit
+@jit_noalloc
 def _most_critical_joint(
     qd: FloatArray, lo: FloatArray, hi: FloatArray, tol: FloatArray, sat: FloatArray, smax: FloatArray
 ) -> tuple[int, float]:
@@ -871,7 +871,7 @@ def _most_critical_joint(
     return j, target
 
 
-@jit
+@jit_noalloc
 def _saturate_free_joint(
     j: int,
     target: float,
@@ -906,7 +906,7 @@ def _saturate_free_joint(
     return r
 
 
-@jit
+@jit_noalloc
 def _row_norm2(Zbar: FloatArray, j: int, r: int) -> float:
     """The reach test's ``|c|^2``, ``c = Zbar[j, :r]``: how much the remaining motions move joint ``j``.
 
@@ -918,7 +918,7 @@ def _row_norm2(Zbar: FloatArray, j: int, r: int) -> float:
     return norm2
 
 
-@jit
+@jit_noalloc
 def _saturate_in_null_space(
     j: int,
     target: float,
@@ -971,7 +971,7 @@ def _saturate_in_null_space(
     return complement_inplace(Zbar, n, r, X, 1, W, u)
 
 
-@jit
+@jit_noalloc
 def _write_pass(n: int, qd: FloatArray, sat: FloatArray, qd_out: FloatArray, sat_out: FloatArray) -> None:
     """The pass's result: ``qd_out[:n] = qd``, ``sat_out[:n] = sat``."""
     for i in range(n):
@@ -979,7 +979,7 @@ def _write_pass(n: int, qd: FloatArray, sat: FloatArray, qd_out: FloatArray, sat
         sat_out[i] = sat[i]
 
 
-@jit
+@jit_noalloc
 def _write_scaled(
     n: int, s: float, a: FloatArray, b: FloatArray, sat: FloatArray, qd_out: FloatArray, sat_out: FloatArray
 ) -> None:
@@ -989,7 +989,7 @@ def _write_scaled(
         sat_out[i] = sat[i]
 
 
-@jit
+@jit_noalloc
 def sns_pass(
     J: FloatArray,
     r0: int,
@@ -1113,7 +1113,7 @@ def sns_pass(
     return best_s, rnull
 
 
-@jit
+@jit_noalloc
 def sns_velocity(
     q: FloatArray,
     J: FloatArray,

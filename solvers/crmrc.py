@@ -19,7 +19,7 @@ from typing import Any
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit_noalloc
 from ckik_qp.compiled.lanes import CAP, ix
 from ckik_qp.compiled.workspace import workspace_size
 from ckik_qp.ik import lanes as ln
@@ -30,7 +30,7 @@ from ckik_qp.linalg.lanes import damped6_lanes
 from ckik_qp.validation import FloatArray
 
 
-@jit
+@jit_noalloc
 def crmrc_velocity(
     J: FloatArray,
     v: FloatArray,
@@ -61,7 +61,7 @@ def crmrc_velocity(
     return s
 
 
-@step_kernel(workspace_size=workspace_size)
+@step_kernel(workspace_size=workspace_size, allocates=False)
 def crmrc_step(
     q: FloatArray,
     J: FloatArray,

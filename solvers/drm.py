@@ -25,7 +25,7 @@ from typing import Any
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.compiled.jit import jit, jit_inline
+from ckik_qp.compiled.jit import jit_inline, jit_noalloc
 from ckik_qp.compiled.lanes import CAP, ix
 from ckik_qp.compiled.workspace import workspace_size
 from ckik_qp.ik import lanes as ln
@@ -38,7 +38,7 @@ from ckik_qp.validation import FloatArray
 PRIORITY_MODES = ("reduced", "always")
 
 
-@jit
+@jit_noalloc
 def drm_velocity(
     q: FloatArray,
     J: FloatArray,
@@ -99,7 +99,7 @@ def drm_velocity(
             return s
 
 
-@step_kernel(workspace_size=workspace_size)
+@step_kernel(workspace_size=workspace_size, allocates=False)
 def drm_step(
     q: FloatArray,
     J: FloatArray,

@@ -103,7 +103,7 @@ from typing import Any
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit_noalloc
 from ckik_qp.exceptions import InvalidInput, QPError
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy, integrate
@@ -246,19 +246,19 @@ TOLERANCE = 1e-9
 STATE_HEADER = 2
 
 
-@jit
+@jit_noalloc
 def hqp_state_size(n: int) -> int:
     """Entries of the per-trial state: code, detail and two working sets."""
     return STATE_HEADER + 2 * n
 
 
-@jit
+@jit_noalloc
 def hqp_workspace_size(n: int) -> int:
     """Float workspace entries :func:`hqp_step` needs."""
     return 15 * n + 9 + workspace_size(n, 3, 3)
 
 
-@jit
+@jit_noalloc
 def _keep_inside(q: FloatArray, qd: FloatArray, dt: float, lower: FloatArray, upper: FloatArray) -> int:
     """:func:`keep_inside` in place, component by component; returns the corrections made."""
     count = 0
@@ -285,7 +285,7 @@ def _keep_inside(q: FloatArray, qd: FloatArray, dt: float, lower: FloatArray, up
     return count
 
 
-@jit
+@jit_noalloc
 def _finite_check(x: FloatArray, lb: FloatArray, ub: FloatArray, scale: float) -> bool:
     """The bound check of :meth:`ckik_qp.qp.QPBackend._checked`: finite and within ``TOLERANCE * scale``."""
     tol = TOLERANCE * scale
@@ -297,7 +297,7 @@ def _finite_check(x: FloatArray, lb: FloatArray, ub: FloatArray, scale: float) -
     return True
 
 
-@jit
+@jit_noalloc
 def _failed(
     state: FloatArray,
     code: int,
@@ -321,7 +321,7 @@ def _failed(
     return scale, code, s1, s2, it1, it2, 0
 
 
-@jit
+@jit_noalloc
 def _levels_data(
     q: FloatArray,
     J: FloatArray,
@@ -370,7 +370,7 @@ def _levels_data(
     return bscale
 
 
-@jit
+@jit_noalloc
 def _checked_level2(
     s2: int, y2: FloatArray, lb: FloatArray, ub: FloatArray, bscale: float, M1: FloatArray, b2: FloatArray
 ) -> int:
@@ -387,7 +387,7 @@ def _checked_level2(
     return s2
 
 
-@jit
+@jit_noalloc
 def _velocity_and_active_bounds(
     q: FloatArray,
     lower: FloatArray,
@@ -424,7 +424,7 @@ def _velocity_and_active_bounds(
         out[i] = min(max(y[i] * qd_max[i], lo[i]), hi[i])
 
 
-@jit
+@jit_noalloc
 def hqp_step(
     q: FloatArray,
     J: FloatArray,
@@ -584,7 +584,9 @@ def hqp_state_entries(n: int) -> int:
     return int(hqp_state_size(n))
 
 
-@step_kernel(state_size=hqp_state_entries, workspace_size=hqp_abi_workspace_size, status_text=step_status)
+@step_kernel(
+    state_size=hqp_state_entries, workspace_size=hqp_abi_workspace_size, status_text=step_status, allocates=False
+)
 def hqp_abi_step(
     q: FloatArray,
     J: FloatArray,

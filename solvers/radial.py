@@ -110,7 +110,7 @@ import math
 from typing import Any
 
 from ckik_qp import validation as val
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit_noalloc
 from ckik_qp.ik.compiled_step import STATUS, CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Strategy
 from ckik_qp.linalg.kernels import cholesky_factor, cholesky_solve, uniform_scale_kernel
@@ -183,7 +183,7 @@ ACTIVE_TOLERANCE = 1e-9
 MAX_GROWTH = 20
 
 
-@jit
+@jit_noalloc
 def radial_state_size(n: int) -> int:
     """Entries of the per-trial state for ``n`` variables: ``STATE_HEADER + 3 n`` floats, zero before a trial.
 
@@ -211,20 +211,20 @@ def radial_state_size(n: int) -> int:
     return STATE_HEADER + _STATE_BLOCKS * n
 
 
-@jit
+@jit_noalloc
 def radial_workspace_size(n: int) -> int:
     """Float workspace of :func:`radial_step` for ``n`` variables."""
     k2 = 6 + n
     return 8 * n + 3 * n + k2 * n + k2 + 3 + (n + 3) + _fast_workspace_size(n) + workspace_size(n, 3, k2)
 
 
-@jit
+@jit_noalloc
 def _fast_workspace_size(n: int) -> int:
     """Workspace of the fast paths :func:`one_row_box_ls` and :func:`interior_eq_ls`."""
     return 2 * n * n + 10 * n + 12
 
 
-@jit
+@jit_noalloc
 def one_row_box_ls(
     a: FloatArray, r: float, rho: float, lb: FloatArray, ub: FloatArray, y: FloatArray, done: FloatArray
 ) -> bool:
@@ -275,7 +275,7 @@ def one_row_box_ls(
     return True
 
 
-@jit
+@jit_noalloc
 def interior_eq_ls(
     M: FloatArray,
     r: FloatArray,
@@ -358,7 +358,7 @@ def interior_eq_ls(
     return True
 
 
-@jit
+@jit_noalloc
 def _achieved(J: Any, r0: int, c: FloatArray, qd: FloatArray) -> float:
     """``c^T (J[r0:r0+3] qd) / |c|^2``: the fraction of the commanded ``c`` the step achieves (1 if ``c = 0``)."""
     c2 = 0.0
@@ -374,7 +374,7 @@ def _achieved(J: Any, r0: int, c: FloatArray, qd: FloatArray) -> float:
     return dot / c2
 
 
-@jit
+@jit_noalloc
 def _failed_step(state: FloatArray, code: int, detail: int, out: FloatArray, held: Any) -> None:
     """A failed step: ``out`` all NaN, no variable held, ``state`` holding ``code`` and the solver ``detail``."""
     state[_S_STEP_CODE] = code
@@ -384,7 +384,7 @@ def _failed_step(state: FloatArray, code: int, detail: int, out: FloatArray, hel
         held[i] = False
 
 
-@jit
+@jit_noalloc
 def _escape_progress(
     q: FloatArray,
     lower: FloatArray,
@@ -436,7 +436,7 @@ def _escape_progress(
     return True
 
 
-@jit
+@jit_noalloc
 def _step_box(
     q: FloatArray,
     lower: FloatArray,
@@ -480,7 +480,7 @@ def _step_box(
         d2[i] = qd_max[i] * qd_max[i]
 
 
-@jit
+@jit_noalloc
 def _level1(
     J: FloatArray,
     v: FloatArray,
@@ -552,7 +552,7 @@ def _level1(
     return k1, s1
 
 
-@jit
+@jit_noalloc
 def _level2_rows(
     J: FloatArray,
     v: FloatArray,
@@ -614,7 +614,7 @@ def _level2_rows(
     return row
 
 
-@jit
+@jit_noalloc
 def _level2(
     M2: FloatArray,
     r2: FloatArray,
@@ -704,7 +704,7 @@ def _level2(
     return s2
 
 
-@jit
+@jit_noalloc
 def _scaled_velocity(
     q: FloatArray,
     y: FloatArray,
@@ -743,7 +743,7 @@ def _scaled_velocity(
     return scale
 
 
-@jit
+@jit_noalloc
 def _stall_update(
     q: FloatArray,
     J: FloatArray,
@@ -839,7 +839,7 @@ def _stall_update(
         state[_S_STALL_COUNT] = 0.0
 
 
-@jit
+@jit_noalloc
 def _start_sweep(
     q: FloatArray,
     lower: FloatArray,
@@ -891,7 +891,7 @@ def _start_sweep(
         state[_S_ESCAPE_LEFT] = max(state[_S_ESCAPE_LEFT], math.ceil(need))
 
 
-@jit
+@jit_noalloc
 def radial_velocity(
     q: FloatArray,
     J: FloatArray,
@@ -1017,7 +1017,7 @@ def _workspace_entries(n: int) -> int:
     return int(radial_workspace_size(n))
 
 
-@step_kernel(state_size=_state_entries, workspace_size=_workspace_entries, status_text=step_status)
+@step_kernel(state_size=_state_entries, workspace_size=_workspace_entries, status_text=step_status, allocates=False)
 def radial_step(
     q: FloatArray,
     J: FloatArray,

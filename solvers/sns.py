@@ -102,7 +102,7 @@ def sns_workspace_entries(n: int) -> int:
     return 3 + 2 * n + workspace_size(n)
 
 
-@step_kernel(workspace_size=sns_workspace_entries)
+@step_kernel(workspace_size=sns_workspace_entries, allocates=False)
 def sns_step(
     q: FloatArray,
     J: FloatArray,

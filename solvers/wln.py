@@ -53,7 +53,7 @@ from typing import Any
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit_noalloc
 from ckik_qp.compiled.workspace import workspace_size
 from ckik_qp.ik.compiled_step import CompiledStep, step_kernel
 from ckik_qp.ik.strategy import Step, StepProblem, Strategy
@@ -84,7 +84,7 @@ def wln_state_size(n: int) -> int:
     return n + 2
 
 
-@jit
+@jit_noalloc
 def limit_gradient(q: FloatArray, lower: FloatArray, upper: FloatArray, grad: FloatArray) -> float:
     """Chan and Dubey's ``H(q)`` (returned) and ``dH/dq`` (into ``grad``).
 
@@ -129,7 +129,7 @@ def limit_gradient(q: FloatArray, lower: FloatArray, upper: FloatArray, grad: Fl
     return value
 
 
-@jit
+@jit_noalloc
 def wln_velocity(
     q: FloatArray,
     J: FloatArray,
@@ -247,7 +247,7 @@ def wln_workspace_size(n: int) -> int:
     return _report_size(n) + workspace_size(n)
 
 
-@step_kernel(state_size=wln_state_size, workspace_size=wln_workspace_size)
+@step_kernel(state_size=wln_state_size, workspace_size=wln_workspace_size, allocates=False)
 def wln_step(
     q: FloatArray,
     J: FloatArray,

@@ -26,7 +26,9 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
 
     _numba_config: Any = numba.config
 
-    def njit(fn: F, *, inline: bool = False, signature: Any = None, error_model: str = "python") -> F:
+    def njit(
+        fn: F, *, inline: bool = False, signature: Any = None, error_model: str = "python", allocates: bool = True
+    ) -> F:
         """``numba.njit`` of ``fn`` cached in its module's source-keyed folder.
 
         Args:
@@ -38,10 +40,15 @@ try:  # pragma: no cover - exercised by whichever environment runs the tests
                 raises) or ``"numpy"`` (it gives the IEEE result, with no branch, so
                 loops with divisions can be vectorised; the bits of every division
                 that does not divide by zero are the same).
+            allocates: ``False`` compiles it without numba's runtime (NRT): it then
+                counts no references to the arrays it is given or views
+                (:func:`jit_noalloc`), and numba refuses it at compile time if it
+                makes an array.
         """
         folder = cache_dir(fn.__module__)
         options: dict[str, Any] = {"cache": folder is not None, "fastmath": False, "error_model": error_model}
         options["inline"] = "always" if inline else "never"
+        options["_nrt"] = allocates  # explicit: numba's callees inherit the caller's setting when it is not
         decorate = numba.njit(signature, **options) if signature is not None else numba.njit(**options)
         if folder is None:
             return cast(F, _unliteral_calls(decorate(fn)))
@@ -137,7 +144,9 @@ except ImportError:  # pragma: no cover
         """Without numba there is no machine code."""
         raise RuntimeError("function_at needs numba")
 
-    def njit(fn: F, *, inline: bool = False, signature: Any = None, error_model: str = "python") -> F:
+    def njit(
+        fn: F, *, inline: bool = False, signature: Any = None, error_model: str = "python", allocates: bool = True
+    ) -> F:
         """Without numba: ``fn`` itself."""
         return fn
 
@@ -151,6 +160,25 @@ except ImportError:  # pragma: no cover
 def jit(fn: F) -> F:
     """Compile ``fn`` with numba on first call, cached by its module's sources (:func:`njit`)."""
     return njit(fn)
+
+
+def jit_noalloc(fn: F) -> F:
+    """:func:`jit` without numba's runtime (NRT), for helpers of hot loops that make no array.
+
+    numba counts references to every array a function holds: each argument, each
+    view (``ws[o : o + n]``, ``reshape``), with an atomic increment and decrement
+    per call. In the active-set solver, called twice per HQP step with a dozen
+    array arguments, that counting was about 40 % of the step's time. A function
+    compiled with ``jit_noalloc`` does none: every array it touches is borrowed
+    from its caller, which outlives the call. It may call allocating helpers
+    (compiled with :func:`jit`) that free what they make before they return, but
+    must not keep an array one of them returns (nothing would free it;
+    ``tests/test_noalloc.py`` checks every compiled strategy leaves no allocation
+    alive). One that makes an array is refused by numba when it compiles, with
+    "Only accept returning of array passed into the function as argument". The
+    floating-point operations are the same, so the bits are.
+    """
+    return njit(fn, allocates=False)
 
 
 def jit_inline(fn: F) -> F:

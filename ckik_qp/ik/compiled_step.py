@@ -98,12 +98,15 @@ class StepKernel:
         state_size: ``n -> entries`` of the per-trial state (the status entry included).
         workspace_size: ``n -> entries`` of the float workspace.
         status_text: ``state -> text``: the status of a trial from its final state.
+        allocates: ``False``: compiled without numba's runtime, counting no references
+            (:func:`ckik_qp.compiled.jit.jit_noalloc`); the step then must make no array.
     """
 
     python: Callable[..., float]
     state_size: Callable[[int], int] = no_entries
     workspace_size: Callable[[int], int] = no_entries
     status_text: Callable[[FloatArray], str] = ok_status
+    allocates: bool = True
     _compiled: list[Any] = field(default_factory=list, repr=False)
 
     @property
@@ -115,7 +118,7 @@ class StepKernel:
     def function(self) -> Callable[..., float]:
         """The compiled step (the Python function itself without numba)."""
         if not self._compiled:
-            fn = njit(self.python, signature=step_signature()) if HAVE_NUMBA else self.python
+            fn = njit(self.python, signature=step_signature(), allocates=self.allocates) if HAVE_NUMBA else self.python
             self._compiled.append(fn)
         return self._compiled[0]
 
@@ -158,6 +161,7 @@ def step_kernel(
     state_size: Callable[[int], int] = no_entries,
     workspace_size: Callable[[int], int] = no_entries,
     status_text: Callable[[FloatArray], str] = ok_status,
+    allocates: bool = True,
 ) -> Callable[[Callable[..., float]], StepKernel]:
     """Decorator: declare a function with the ABI signature as a strategy's compiled step.
 
@@ -165,6 +169,9 @@ def step_kernel(
         state_size: Entries of the per-trial state for ``n`` variables.
         workspace_size: Entries of the float workspace for ``n`` variables.
         status_text: Decodes a trial's final state into its status text.
+        allocates: ``False`` when the step (not its helpers) makes no array: it is then
+            compiled without numba's runtime and counts no references to its arguments
+            and their views (:func:`ckik_qp.compiled.jit.jit_noalloc`), which is faster.
 
     Example::
 
@@ -175,7 +182,7 @@ def step_kernel(
     """
 
     def wrap(fn: Callable[..., float]) -> StepKernel:
-        return StepKernel(fn, state_size, workspace_size, status_text)
+        return StepKernel(fn, state_size, workspace_size, status_text, allocates)
 
     return wrap
 

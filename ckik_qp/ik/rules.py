@@ -36,7 +36,7 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from ckik_qp.compiled.jit import jit, jit_inline
+from ckik_qp.compiled.jit import jit, jit_inline, jit_noalloc
 from ckik_qp.model.kernels import evaluate
 from ckik_qp.validation import BoolArray, FloatArray
 
@@ -175,7 +175,7 @@ class Scratch(NamedTuple):
     ws: FloatArray
 
 
-@jit
+@jit_noalloc
 def guard_update(
     q: FloatArray, qd: FloatArray, dt: float, lower: FloatArray, upper: FloatArray, q_out: FloatArray, clipped: Any
 ) -> tuple[float, float, bool]:
@@ -207,7 +207,7 @@ def guard_update(
     return worst, moved, True
 
 
-@jit
+@jit_noalloc
 def reflect_thetas(q: FloatArray, reflectable: Any) -> int:
     """Map every negative reflectable ``theta_t`` to ``(-theta_t, delta_t + pi)`` in place.
 

@@ -13,7 +13,7 @@ from typing import Any
 
 import numpy as np
 
-from ckik_qp.compiled.jit import jit, jit_inline
+from ckik_qp.compiled.jit import jit, jit_inline, jit_noalloc
 from ckik_qp.validation import FloatArray
 
 #: Eigenvalues of ``J J^T`` below this fraction of the largest count as zero when
@@ -66,11 +66,11 @@ def _cholesky_solve(L: FloatArray, m: int, b: FloatArray, y: FloatArray, out: Fl
 #: :func:`_cholesky` and :func:`_cholesky_solve` as called helpers, for callers that use them several
 #: times: numba types an inlined helper again at every call site (``interior_eq_ls`` of the radial
 #: strategy calls them five times). The same functions, so the same bits (without numba, the same objects).
-cholesky_factor = jit(getattr(_cholesky, "py_func", _cholesky))
-cholesky_solve = jit(getattr(_cholesky_solve, "py_func", _cholesky_solve))
+cholesky_factor = jit_noalloc(getattr(_cholesky, "py_func", _cholesky))
+cholesky_solve = jit_noalloc(getattr(_cholesky_solve, "py_func", _cholesky_solve))
 
 
-@jit
+@jit_noalloc
 def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: FloatArray) -> None:
     """Solve ``A x = b`` for a symmetric positive semi-definite ``A`` (m x m, ``m = len(b)``).
 
@@ -88,6 +88,13 @@ def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: Flo
     if _cholesky(A, m, ref, L):
         _cholesky_solve(L, m, b, ws[m * m : m * m + m], out)
         return
+    _pinv_solve(A, b, out, ref)
+
+
+@jit
+def _pinv_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float) -> None:
+    """The pseudo-inverse branch of :func:`spd_solve` (``eigh`` makes its arrays, and frees them)."""
+    m = b.shape[0]
     w, V = np.linalg.eigh(A[0 : m * m].reshape(m, m))
     cut = PINV_RCOND * max(w[m - 1], ref)
     for i in range(m):
@@ -102,7 +109,7 @@ def spd_solve(A: FloatArray, b: FloatArray, out: FloatArray, ref: float, ws: Flo
                 out[i] += c * V[i, k]
 
 
-@jit
+@jit_noalloc
 def spd_inverse(A: FloatArray, m: int, out: FloatArray, ws: FloatArray) -> None:
     """``out[m i + k]``: :func:`spd_solve` of the flat ``A`` for each unit vector ``e_k`` (``ref = 0``).
 
@@ -125,7 +132,7 @@ def spd_inverse(A: FloatArray, m: int, out: FloatArray, ws: FloatArray) -> None:
             out[m * i + c] = col[i]
 
 
-@jit
+@jit_noalloc
 def damped_solve_masked(
     J: FloatArray,
     r0: int,
@@ -168,7 +175,7 @@ def damped_solve_masked(
         out[c] = s
 
 
-@jit
+@jit_noalloc
 def damped_solve_flat(
     J: FloatArray,
     n: int,
@@ -206,7 +213,7 @@ def damped_solve_flat(
         out[c] = s
 
 
-@jit
+@jit_noalloc
 def prioritized_masked(
     J: FloatArray, free: Any, v: FloatArray, w: FloatArray, damping: float, out: FloatArray, ws: FloatArray
 ) -> None:
@@ -277,7 +284,7 @@ def prioritized_masked(
         out[c] = q1[c] + q2[c]
 
 
-@jit
+@jit_noalloc
 def uniform_scale_kernel(qd: FloatArray, qd_max: FloatArray) -> float:
     """Eq. (12): ``min(qd_max_i / |qd_i|, 1)``."""
     s = 1.0

@@ -20,13 +20,13 @@ import math
 
 import numpy as np
 
-from ckik_qp.compiled.jit import jit
+from ckik_qp.compiled.jit import jit, jit_noalloc
 from ckik_qp.validation import FloatArray
 
 _SERIES_BELOW = 0.5
 
 
-@jit
+@jit_noalloc
 def arc_scalar(t: float) -> tuple[float, float, float, float, float, float, float]:
     """``fs, fc, dfs, dfc, sin, cos, 1-cos`` of :func:`ckik_qp.model.arc.arc_functions` for one ``t``."""
     s = math.sin(t)
@@ -63,7 +63,7 @@ def arc_scalar(t: float) -> tuple[float, float, float, float, float, float, floa
     return fs, t * fc, t * dfs, dfc, s, c, omc
 
 
-@jit
+@jit_noalloc
 def fk_jacobian(
     q: FloatArray,
     lengths: FloatArray,
@@ -91,13 +91,13 @@ def fk_jacobian(
             R_out[i, j] = R[3 * i + j]
 
 
-@jit
+@jit_noalloc
 def _dot3(a0: float, a1: float, a2: float, b0: float, b1: float, b2: float) -> float:
     """``a0 b0 + a1 b1 + a2 b2``, summed left to right."""
     return a0 * b0 + a1 * b1 + a2 * b2
 
 
-@jit
+@jit_noalloc
 def fk_jacobian_flat(
     q: FloatArray,
     lengths: FloatArray,
@@ -210,7 +210,7 @@ def log_so3_scalar(R: FloatArray, r_out: FloatArray) -> float:
     return log_so3_flat(E, r_out)
 
 
-@jit
+@jit_noalloc
 def log_so3_flat(R: FloatArray, r_out: FloatArray) -> float:
     """:func:`log_so3_scalar` of a flat row-major ``(9,)`` rotation (``R[3 i + j]``)."""
     v0 = 0.5 * (R[7] - R[5])
@@ -247,7 +247,7 @@ def log_so3_flat(R: FloatArray, r_out: FloatArray) -> float:
     return math.sqrt(r_out[0] * r_out[0] + r_out[1] * r_out[1] + r_out[2] * r_out[2])
 
 
-@jit
+@jit_noalloc
 def error_and_twist(
     p: FloatArray,
     R: FloatArray,
@@ -273,7 +273,7 @@ def error_and_twist(
     return error_and_twist_flat(p, Rf, p_t, R_t, dt, v_lim, w_lim, saturated, err_out, twist_out, ws[9:])
 
 
-@jit
+@jit_noalloc
 def error_and_twist_flat(
     p: FloatArray,
     R: FloatArray,
@@ -313,7 +313,7 @@ def error_and_twist_flat(
     return eps_p, eps_r
 
 
-@jit
+@jit_noalloc
 def evaluate(
     q: FloatArray,
     lengths: FloatArray,

@@ -98,7 +98,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import ArrayLike
 
-from ckik_qp.compiled.jit import jit, jit_inline
+from ckik_qp.compiled.jit import jit_inline, jit_noalloc
 from ckik_qp.exceptions import InvalidInput
 from ckik_qp.validation import FloatArray
 
@@ -126,25 +126,25 @@ STEP_RCOND = 1e-12
 FEASIBILITY_RCOND = 1e-10
 
 
-@jit
+@jit_noalloc
 def default_max_iterations(n: int, m: int) -> int:
     """The iteration cap used when none is given: ``5 (n + m) + 10``."""
     return 5 * (n + m) + 10
 
 
-@jit
+@jit_noalloc
 def workspace_size(n: int, m: int, k: int) -> int:
     """Float workspace entries :func:`bls_solve` needs (``n`` variables, ``m`` equalities, ``k`` rows of ``M``)."""
     return 9 * n + 2 * k + 2 * n * n + k * n + n * m + 5 * m
 
 
-@jit
+@jit_noalloc
 def any_start_workspace_size(n: int, m: int, k: int) -> int:
     """Float workspace entries :func:`bls_solve_any_start` needs."""
     return max(workspace_size(n, m, k), workspace_size(n, 0, m) + m * n + m) + 2 * n
 
 
-@jit
+@jit_noalloc
 def _gradient(
     M: FloatArray, r: FloatArray, rho: float, w: FloatArray, x: FloatArray, res: FloatArray, g: FloatArray
 ) -> None:
@@ -166,7 +166,7 @@ def _gradient(
 # them made bls_solve take 9.1 s to compile instead of 3.8 s, for no measurable
 # gain in run time (``ckik bench --section control``, HQP loop 7.9-8.4 against
 # 8.1-9.0 us/iter with them inlined).
-@jit
+@jit_noalloc
 def _pivoted_householder_qr(
     X: FloatArray,
     rows: int,
@@ -373,7 +373,7 @@ def _free_set(state: FloatArray, n: int, fidx: FloatArray) -> int:
     return nf
 
 
-@jit
+@jit_noalloc
 def _null_space_of_equalities(
     A: FloatArray,
     fidx: FloatArray,
@@ -433,7 +433,7 @@ def _null_space_of_equalities(
     return p
 
 
-@jit
+@jit_noalloc
 def _least_squares_system(
     M: FloatArray,
     res: FloatArray,
@@ -493,7 +493,7 @@ def _least_squares_system(
     return rows
 
 
-@jit
+@jit_noalloc
 def _least_squares_solve(
     C: FloatArray,
     t: FloatArray,
@@ -659,7 +659,7 @@ def _add_bound(i: int, side: float, x: FloatArray, state: FloatArray, lb: FloatA
     state[i] = side
 
 
-@jit
+@jit_noalloc
 def _equality_multipliers(
     Q: FloatArray,
     AT: FloatArray,
@@ -811,7 +811,7 @@ def _bound_to_release(
     return release
 
 
-@jit
+@jit_noalloc
 def bls_solve(
     M: FloatArray,
     r: FloatArray,
@@ -922,7 +922,7 @@ def bls_solve(
         released = release
 
 
-@jit
+@jit_noalloc
 def equality_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> tuple[float, float]:
     """``(|A x - b|_inf, max(1, |b|_inf, max_i sum_j |A_ij x_j|))`` (the check of :mod:`ckik_qp.qp`)."""
     m, n = A.shape
@@ -939,7 +939,7 @@ def equality_residual(A: FloatArray, b: FloatArray, x: FloatArray) -> tuple[floa
     return worst, scale
 
 
-@jit
+@jit_noalloc
 def _row_norm(A: FloatArray, a: int) -> float:
     """``|A_a|_2``, the Euclidean norm of row ``a``."""
     s = 0.0
@@ -948,7 +948,7 @@ def _row_norm(A: FloatArray, a: int) -> float:
     return math.sqrt(s)
 
 
-@jit
+@jit_noalloc
 def _equilibrate(A: FloatArray, b: FloatArray, As: FloatArray, bs: FloatArray) -> None:
     """``As_a = A_a / 2^e_a``, ``bs_a = b_a / 2^e_a`` with ``2^e_a`` the power of two of ``|A_a|_2``.
 
@@ -964,7 +964,7 @@ def _equilibrate(A: FloatArray, b: FloatArray, As: FloatArray, bs: FloatArray) -
         bs[a] = b[a] / d
 
 
-@jit
+@jit_noalloc
 def _rows_feasible(A: FloatArray, b: FloatArray, x: FloatArray) -> bool:
     """Whether ``x`` is within :data:`FEASIBILITY_RCOND` ``max(1, |x|_inf)`` of every hyperplane ``A_a x = b_a``.
 
@@ -984,7 +984,7 @@ def _rows_feasible(A: FloatArray, b: FloatArray, x: FloatArray) -> bool:
     return True
 
 
-@jit
+@jit_noalloc
 def _phase1(
     A: FloatArray,
     b: FloatArray,
@@ -1050,7 +1050,7 @@ def _phase1(
     return SOLVED, it1
 
 
-@jit
+@jit_noalloc
 def bls_solve_any_start(
     M: FloatArray,
     r: FloatArray,
