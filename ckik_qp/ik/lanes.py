@@ -53,7 +53,7 @@ from __future__ import annotations
 import math
 from collections.abc import Callable
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 
@@ -492,6 +492,36 @@ def _codes(nact: int, c: Constants, S: FloatArray, I: Any) -> None:
 
 
 # ----------------------------------------------------------------- the step
+class ScalarCall(NamedTuple):
+    """The arrays of the compiled-step ABI a deferred lane is copied into (:func:`_deferred_steps`).
+
+    Attributes:
+        q: ``(N,)`` configuration.
+        J: ``(6, N)`` Jacobian.
+        v: ``(3,)`` commanded linear velocity.
+        w: ``(3,)`` commanded angular velocity.
+        state: The trial's state (its entries).
+        qd: ``(N,)`` the step's velocity.
+        held: ``(N,)`` the step's held variables.
+    """
+
+    q: FloatArray
+    J: FloatArray
+    v: FloatArray
+    w: FloatArray
+    state: FloatArray
+    qd: FloatArray
+    held: Any
+
+
+@jit_inline
+def _scalar_call(entries: int) -> ScalarCall:
+    """Fresh :class:`ScalarCall` arrays for a step state of ``entries`` entries (once per run)."""
+    return ScalarCall(
+        np.empty(N), np.empty((6, N)), np.empty(3), np.empty(3), np.empty(entries), np.empty(N), np.empty(N, np.bool_)
+    )
+
+
 @jit_inline
 def _clear_deferrals(nact: int, S: FloatArray) -> None:
     """Row :data:`DEFER` of every lane to 0, before the lane kernel runs."""
@@ -508,21 +538,15 @@ def _deferred_steps(
     lim: Limits,
     dt: float,
     params: FloatArray,
-    state: FloatArray,
+    a: ScalarCall,
     ws: FloatArray,
 ) -> None:
     """The scalar step of every lane whose row :data:`DEFER` is set, as the compiled loop calls it.
 
-    The lane's ``q``, ``J``, ``[v; w]`` and state are copied into arrays of the
-    compiled-step ABI's shapes (``state`` has the trial's entries), the step runs,
-    and ``qd``, ``held``, the scale and the state go back into the lane.
+    The lane's ``q``, ``J``, ``[v; w]`` and state are copied into ``a``, the step
+    runs, and ``qd``, ``held``, the scale and the state go back into the lane.
     """
-    q = np.empty(N)
-    J = np.empty((6, N))
-    v = np.empty(3)
-    w = np.empty(3)
-    qd = np.empty(N)
-    held = np.empty(N, np.bool_)
+    q, J, v, w, state, qd, held = a
     for l in range(nact):
         if S[ix(DEFER, l)] == 0.0:
             continue
@@ -642,7 +666,7 @@ def _lanes_loop_py(
     compiled-step ABI (for the lanes ``step`` defers) and ``step_ws`` its workspace.
     """
     B = tr.q.shape[0]
-    state = np.empty(tr.step_state.shape[1])
+    call = _scalar_call(tr.step_state.shape[1])
     L0 = lim.lengths[0]
     L1 = lim.lengths[1]
     O0 = lim.offsets[0]
@@ -669,7 +693,7 @@ def _lanes_loop_py(
             continue
         _clear_deferrals(nact, S)
         step(nact, S, H, lim.lower, lim.upper, lim.qd_max, c.dt, params)
-        _deferred_steps(nact, scalar, S, H, lim, c.dt, params, state, step_ws)
+        _deferred_steps(nact, scalar, S, H, lim, c.dt, params, call, step_ws)
         _check_steps(nact, S, I)
         nact = _compact(tr, S, I, H, nact)
         _guard(nact, S, c.dt, lim, c.reflect)
