@@ -167,8 +167,10 @@ def jit_noalloc(fn: F) -> F:
 
     numba counts references to every array a function holds: each argument, each
     view (``ws[o : o + n]``, ``reshape``), with an atomic increment and decrement
-    per call. In the active-set solver, called twice per HQP step with a dozen
-    array arguments, that counting was about 40 % of the step's time. A function
+    per call. The active-set solver is called twice per HQP step with a dozen
+    array arguments; without that counting HQP's compiled loop took 23 % less time
+    per trial-iteration in ``ckik bench`` (8.28 to 6.40 us) and 54 % less on trials
+    of up to 10 000 iterations (8.68 to 3.99 us). A function
     compiled with ``jit_noalloc`` does none: every array it touches is borrowed
     from its caller, which outlives the call. It may call allocating helpers
     (compiled with :func:`jit`) that free what they make before they return, but
