@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import gc
 import json
 import os
 import subprocess
@@ -245,6 +246,7 @@ def test_an_estimate_is_the_recorded_time_else_the_bytecode_else_the_untimed_def
 
 
 _FAKES = """
+import gc
 import os
 from pathlib import Path
 
@@ -265,7 +267,7 @@ class Fake:
         if self.fail:
             raise RuntimeError(f"{self.key} cannot compile")
         if not self.is_cached():
-            self._file().write_text(str(os.getpid()))
+            self._file().write_text(f"{os.getpid()} {int(gc.isenabled())}")
 
 
 a, b, c, d, bad = Fake("a"), Fake("b"), Fake("c"), Fake("d"), Fake("bad", fail=True)
@@ -288,20 +290,55 @@ def fakes(tmp_path: Path, monkeypatch):
 
 
 def _compiled_by(fakes, *names: str) -> set[int]:
-    return {int((Path(os.environ["FAKE_OUT"]) / n).read_text()) for n in names}
+    """The pids of the processes that compiled ``names``."""
+    return {int((Path(os.environ["FAKE_OUT"]) / n).read_text().split()[0]) for n in names}
+
+
+def _collector_was_on(fakes, *names: str) -> set[bool]:
+    """Whether Python's garbage collector was enabled while each of ``names`` compiled."""
+    return {(Path(os.environ["FAKE_OUT"]) / n).read_text().split()[1] == "1" for n in names}
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
-def test_each_worker_takes_the_next_kernel_when_it_is_free(fakes) -> None:
+def test_this_process_and_a_fresh_one_each_take_the_next_kernel_when_free(fakes) -> None:
     kernels = [fakes.a, fakes.b, fakes.c, fakes.d]
     report = pc.precompile(kernels, workers=2, announce=None)
     assert sorted(report.compiled) == sorted(k.name for k in kernels) and report.workers == 2
     pids = _compiled_by(fakes, "a", "b", "c", "d")
-    assert len(pids) == 2 and os.getpid() not in pids  # both workers, never this process
+    assert len(pids) == 2 and os.getpid() in pids  # this process is one of the two
+    assert _collector_was_on(fakes, "a", "b", "c", "d") == {False} and gc.isenabled()  # paused, then restored
 
 
 @pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
 def test_a_kernel_that_fails_in_a_worker_raises_here_and_the_others_are_kept(fakes) -> None:
     with pytest.raises(RuntimeError, match="bad cannot compile"):
         pc.precompile([fakes.bad, fakes.a, fakes.b, fakes.c], workers=2, announce=None)
-    assert os.getpid() not in _compiled_by(fakes, "a", "b", "c")  # compiled by the workers, in the cache
+    assert all(k.is_cached() for k in (fakes.a, fakes.b, fakes.c))  # the others compiled, and kept
+
+
+def test_the_collector_pause_restores_what_it_found() -> None:
+    assert gc.isenabled()
+    with pc.collector_paused():
+        assert not gc.isenabled()
+    assert gc.isenabled()
+    gc.disable()
+    try:
+        with pc.collector_paused():
+            assert not gc.isenabled()
+        assert not gc.isenabled()  # it was off before: it stays off
+    finally:
+        gc.enable()
+
+
+@pytest.mark.skipif(not HAVE_NUMBA, reason="without numba nothing is compiled")
+def test_a_kernel_compiled_here_alone_compiles_with_the_collector_paused(tmp_path: Path, monkeypatch) -> None:
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    seen: list[bool] = []
+
+    class Probe(FakeKernel):
+        def compile(self) -> None:
+            seen.append(gc.isenabled())
+            super().compile()
+
+    pc.precompile([Probe("m:p")], workers=1, announce=None)
+    assert seen == [False] and gc.isenabled()

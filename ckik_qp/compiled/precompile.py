@@ -5,10 +5,11 @@ uses it. With an empty cache a command that runs five strategies would sit silen
 while it compiles the loop and five steps in turn. :func:`precompile` instead
 takes every kernel the command will use, skips those the cache already holds,
 announces the others in one line (what, and roughly how long) and compiles them
-in up to ``workers`` fresh processes at once, each taking the next kernel,
-longest first, when it is free, and each writing the shared cache
-(:mod:`ckik_qp.compiled.cache`). The command then loads them from the cache in
-milliseconds, and so does every later process: sweep workers, test sessions.
+in up to ``workers`` processes at once (this one, in a thread, and fresh
+interpreters), each taking the next kernel, longest first, when it is free, and
+each writing the shared cache (:mod:`ckik_qp.compiled.cache`). The command then
+loads what the others compiled from the cache in milliseconds, and so does
+every later process: sweep workers, test sessions.
 
 A kernel takes part if it is :class:`Compilable`: it has an importable
 ``module:attribute`` name (so a fresh process can find it), says whether the
@@ -28,14 +29,17 @@ does not expose its Python function.
 from __future__ import annotations
 
 import contextlib
+import gc
 import importlib
 import json
 import os
+import queue
 import selectors
 import subprocess
 import sys
+import threading
 import time
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from types import CodeType, ModuleType
@@ -112,11 +116,44 @@ def importable(kernel: Compilable) -> bool:
     return found is kernel
 
 
+@contextlib.contextmanager
+def collector_paused() -> Iterator[None]:
+    """Pause Python's cyclic garbage collector inside (as it was, after).
+
+    numba's compiler makes millions of small objects, many in reference cycles
+    (its IR, types and LLVM builders), and keeps most of them until a kernel is
+    done: the collector's full passes find little to free and cost 10-17 % of
+    the compile time of the seven shipped kernels (25.6-26.4 s against
+    28.7-31.2 s, one after another in one process, 2026-12-15). Paused, the
+    cycles are freed at the next collection after it: about 240 MB more at the
+    peak for those seven kernels in one process.
+    """
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        if enabled:
+            gc.enable()
+
+
 def _compile_by_name(name: str) -> tuple[str, float]:
     """Worker: compile the kernel called ``name``; its name and the seconds it took."""
     t0 = time.perf_counter()
     resolve(name).compile()
     return name, time.perf_counter() - t0
+
+
+def _answer(name: str) -> dict[str, object]:
+    """What a worker answers for ``name``: ``{name: seconds}``, or ``{"failed": name}``.
+
+    The caller compiles a failed kernel again, in its main thread, where its
+    error is raised.
+    """
+    try:
+        return dict([_compile_by_name(name)])
+    except Exception:  # reported to the caller, which compiles it again and raises
+        return {"failed": name}
 
 
 def reachable_functions(function: Callable[..., object]) -> dict[Callable[..., object], int]:
@@ -239,74 +276,140 @@ def _functions_of(kernel: Compilable) -> dict[Callable[..., object], int]:
     return reachable_functions(python) if callable(python) else {}
 
 
-def _compile_in_processes(groups: Sequence[Group], workers: int) -> dict[str, float]:
-    """Compile ``groups`` of names in ``workers`` fresh interpreters; the seconds each kernel took.
+class _Worker(Protocol):
+    """A process that compiles the names it is sent, answering one JSON line each (:func:`_answer`)."""
 
-    The workers are ``python -m ckik_qp.compiled.precompile --serve``, started
-    with this process's ``sys.path``: unlike ``multiprocessing``'s spawn, they do
-    not import this process's main module, so a script that compiles without an
-    ``if __name__ == "__main__":`` guard (or code read from standard input) works.
-    Each reads one name per line and answers with one JSON line, ``{name: seconds}``
-    or ``{"failed": name}``. A worker gets one name at a time: the next of its
-    group, else the first of the next group (:func:`schedule`), so the workers stay
-    busy to the end however wrong the estimates were. A name that failed, or whose
-    worker died, is missing from the result; the caller compiles it in this
-    process (where its error is raised).
+    @property
+    def output(self) -> IO[str]:
+        """Its answers, one line each; end of file once it has ended."""
+        ...
+
+    def send(self, name: str) -> bool:
+        """Ask it to compile ``name``; ``False`` if it has died."""
+        ...
+
+    def close(self) -> None:
+        """Tell it there is no more work: it ends after its current kernel."""
+        ...
+
+    def wait(self) -> None:
+        """Wait for it to end."""
+        ...
+
+
+class _ProcessWorker:
+    """A fresh interpreter, ``python -m ckik_qp.compiled.precompile --serve``, started with ``env``."""
+
+    def __init__(self, env: dict[str, str]) -> None:
+        command = [sys.executable, "-m", "ckik_qp.compiled.precompile", "--serve"]
+        self._process = subprocess.Popen(command, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+        self.output = cast(IO[str], self._process.stdout)
+
+    def send(self, name: str) -> bool:
+        try:
+            stdin = cast(IO[str], self._process.stdin)
+            stdin.write(name + "\n")
+            stdin.flush()
+        except OSError:
+            return False
+        return True
+
+    def close(self) -> None:
+        with contextlib.suppress(OSError):
+            cast(IO[str], self._process.stdin).close()
+
+    def wait(self) -> None:
+        self._process.wait()
+
+
+class _ThreadWorker:
+    """This process as one of the workers: a thread compiles the names and answers through a pipe.
+
+    It needs no interpreter started and nothing imported, and what it compiles
+    is in this process already, with no cache load afterwards.
+    """
+
+    def __init__(self) -> None:
+        read, write = os.pipe()
+        self.output = os.fdopen(read, "r")
+        self._answers = os.fdopen(write, "w")
+        self._names: queue.SimpleQueue[str | None] = queue.SimpleQueue()
+        self._thread = threading.Thread(target=self._serve, name="ckik-precompile", daemon=True)
+        self._thread.start()
+
+    def _serve(self) -> None:
+        with self._answers:
+            for name in iter(self._names.get, None):
+                print(json.dumps(_answer(name)), file=self._answers, flush=True)
+
+    def send(self, name: str) -> bool:
+        self._names.put(name)
+        return True
+
+    def close(self) -> None:
+        self._names.put(None)
+
+    def wait(self) -> None:
+        self._thread.join()
+        self.output.close()
+
+
+def _compile_in_processes(groups: Sequence[Group], workers: int) -> dict[str, float]:
+    """Compile ``groups`` of names in ``workers`` processes at once; the seconds each kernel took.
+
+    This process is the first worker (:class:`_ThreadWorker`); the others are
+    fresh interpreters, ``python -m ckik_qp.compiled.precompile --serve``,
+    started with this process's ``sys.path``. Unlike ``multiprocessing``'s spawn,
+    they do not import this process's main module, so a script that compiles
+    without an ``if __name__ == "__main__":`` guard (or code read from standard
+    input) works. A worker gets one name at a time: the next of its group, else
+    the first of the next group (:func:`schedule`), so the workers stay busy to
+    the end however wrong the estimates were. A name that failed, or whose worker
+    died, is missing from the result; the caller compiles it in this process's
+    main thread (where its error is raised).
     """
     env = dict(os.environ)
     env["PYTHONPATH"] = os.pathsep.join([p for p in sys.path if p] + [env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     pending = [list(g.names) for g in groups if g.names]
-    command = [sys.executable, "-m", "ckik_qp.compiled.precompile", "--serve"]
-    procs = [
-        subprocess.Popen(command, env=env, stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
-        for _ in range(min(workers, len(pending)))
-    ]
-    current: dict[int, list[str]] = {}  # worker pid -> the rest of its group
+    count = min(workers, len(pending))
+    pool: list[_Worker] = [_ThreadWorker(), *(_ProcessWorker(env) for _ in range(count - 1))]
+    current: dict[int, list[str]] = {}  # worker index -> the rest of its group
     measured: dict[str, float] = {}
     with selectors.DefaultSelector() as selector:
-        for p in procs:
-            selector.register(cast(IO[str], p.stdout), selectors.EVENT_READ, p)
-            _hand_out(p, current, pending)
+        for i, worker in enumerate(pool):
+            selector.register(worker.output, selectors.EVENT_READ, i)
+            _hand_out(pool, i, current, pending)
         while selector.get_map():
             for key, _ in selector.select():
-                p = key.data
-                line = cast(IO[str], p.stdout).readline()
+                i = key.data
+                line = pool[i].output.readline()
                 if not line:  # the worker ended: done, or died
                     selector.unregister(key.fileobj)
-                    _close_input(p)
-                    if current.get(p.pid):
-                        pending.insert(0, current.pop(p.pid))  # the rest of its group, to another worker
+                    pool[i].close()
+                    if current.get(i):
+                        pending.insert(0, current.pop(i))  # the rest of its group, to another worker
                     continue
                 with contextlib.suppress(ValueError, TypeError, AttributeError):
                     measured.update({str(k): float(v) for k, v in json.loads(line).items() if k != "failed"})
-                _hand_out(p, current, pending)
-    for p in procs:
-        p.wait()
+                _hand_out(pool, i, current, pending)
+    for worker in pool:
+        worker.wait()
     return measured
 
 
-def _hand_out(worker: subprocess.Popen[str], current: dict[int, list[str]], pending: list[list[str]]) -> None:
-    """Give ``worker`` the next name of its group, else of the next pending group; else close its input."""
-    if not current.get(worker.pid):
+def _hand_out(pool: Sequence[_Worker], i: int, current: dict[int, list[str]], pending: list[list[str]]) -> None:
+    """Give worker ``i`` the next name of its group, else of the next pending group; else tell it to end."""
+    if not current.get(i):
         if not pending:
-            current.pop(worker.pid, None)
-            _close_input(worker)
+            current.pop(i, None)
+            pool[i].close()
             return
-        current[worker.pid] = pending.pop(0)
-    rest = current[worker.pid]
+        current[i] = pending.pop(0)
+    rest = current[i]
     name = rest.pop(0)
-    try:
-        stdin = cast(IO[str], worker.stdin)
-        stdin.write(name + "\n")
-        stdin.flush()
-    except OSError:  # it died: the rest of its group goes to another worker (or this process)
+    if not pool[i].send(name):  # it died: the rest of its group goes to another worker (or this process)
         pending.insert(0, [name, *rest])
-        current.pop(worker.pid, None)
-
-
-def _close_input(worker: subprocess.Popen[str]) -> None:
-    with contextlib.suppress(OSError):
-        cast(IO[str], worker.stdin).close()
+        current.pop(i, None)
 
 
 def _times_path() -> Path | None:
@@ -390,8 +493,9 @@ def precompile(
         return PrecompileReport((), cached, 0, 0.0)
     remote = [k for k in missing if importable(k)] if workers > 1 and len(missing) > 1 else []
     local = [k for k in missing if k not in remote]
-    processes = min(workers, len(remote)) if remote else 1
     recorded = recorded_times()
+    groups = schedule(remote, recorded) if remote else []
+    processes = min(workers, len(groups)) if groups else 1
     if announce is not None:
         where = f"in {processes} processes" if processes > 1 else "in this process"
         names = ", ".join(short_name(k.name) for k in missing)
@@ -400,15 +504,23 @@ def precompile(
             f"ckik: compiling {len(missing)} kernel{'s' if len(missing) > 1 else ''} ({names}) {where}, "
             f"roughly {makespan(seconds, processes):.0f} s; later runs load them from the cache"
         )
+    with collector_paused():
+        return _compile_missing(remote, local, groups, processes, cached)
+
+
+def _compile_missing(
+    remote: list[Compilable], local: list[Compilable], groups: list[Group], processes: int, cached: tuple[str, ...]
+) -> PrecompileReport:
+    """:func:`precompile`'s compilation: ``remote`` in ``processes`` (by ``groups``), then ``local`` here."""
     t0 = time.perf_counter()
     measured: dict[str, float] = {}
     done: list[str] = []
     if remote:
-        # Fresh interpreters: numba and LLVM state are never shared across a fork.
-        measured = _compile_in_processes(schedule(remote, recorded), processes)
+        # This process and fresh interpreters: numba and LLVM state are never shared across a fork.
+        measured = _compile_in_processes(groups, processes)
         done += [k.name for k in remote if k.name in measured]
         local += [k for k in remote if k.name not in measured]  # a failed worker: compile (and fail) here
-        for k in remote:  # load what the workers compiled (milliseconds)
+        for k in remote:  # load what the other workers compiled (milliseconds; nothing for this one's)
             if k.name in measured:
                 k.compile()
     for k in local:
@@ -421,20 +533,12 @@ def precompile(
 
 
 def _serve() -> None:
-    """``python -m ckik_qp.compiled.precompile --serve``: compile each name read, answer in JSON.
-
-    A kernel that fails to compile is answered ``{"failed": name}`` (the parent
-    compiles it again and raises its error there).
-    """
+    """``python -m ckik_qp.compiled.precompile --serve``: compile each name read, answer in JSON (:func:`_answer`)."""
+    gc.disable()  # this process only compiles, and ends when told (:func:`collector_paused`)
     for line in sys.stdin:
         name = line.strip()
-        if not name:
-            continue
-        try:
-            answer: dict[str, object] = dict([_compile_by_name(name)])
-        except Exception:  # reported to the parent, which compiles it again and raises
-            answer = {"failed": name}
-        print(json.dumps(answer), flush=True)
+        if name:
+            print(json.dumps(_answer(name)), flush=True)
 
 
 if __name__ == "__main__":
