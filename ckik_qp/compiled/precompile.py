@@ -121,12 +121,12 @@ def collector_paused() -> Iterator[None]:
     """Pause Python's cyclic garbage collector inside (as it was, after).
 
     numba's compiler makes millions of small objects, many in reference cycles
-    (its IR, types and LLVM builders), and keeps most of them until a kernel is
-    done: the collector's full passes find little to free and cost 10-17 % of
-    the compile time of the seven shipped kernels (25.6-26.4 s against
-    28.7-31.2 s, one after another in one process, 2026-12-15). Paused, the
-    cycles are freed at the next collection after it: about 240 MB more at the
-    peak for those seven kernels in one process.
+    (its IR, types and LLVM builders), so the collector runs often during a
+    compile, each full pass traversing everything numba has built so far: 10-17 %
+    of the compile time of the seven shipped kernels (25.7-26.4 s with it off
+    against 28.7-31.2 s with it on, one after another in one process, two runs
+    each, 2026-12-15). Paused, the cycles are freed at the next collection after
+    it: the peak is about 240 MB higher for those seven kernels in one process.
     """
     enabled = gc.isenabled()
     gc.disable()
