@@ -11,6 +11,7 @@ from typing import Any
 from ckik_qp.compiled.precompile import precompile
 from ckik_qp.ik.engine import kernels_of
 from ckik_qp.ik.loop import IKResult, solve
+from ckik_qp.ik.settings import LoopSettings
 from experiments.config.cases import CaseFile, StrategySpec, load_case_file, strategy_specs
 
 
@@ -22,11 +23,14 @@ class RunRecord:
         case: Case name.
         label: Strategy label (its name unless the file gave a ``label``).
         result: The loop's full result, trace included.
+        settings: The loop settings it ran with (the file's over the strategy's ``loop_defaults``),
+            or ``None`` when not known.
     """
 
     case: str
     label: str
     result: IKResult
+    settings: LoopSettings | None = None
 
     def record(self) -> dict[str, Any]:
         """JSON-friendly record: ``strategy``, ``case`` and the outcome fields."""
@@ -70,7 +74,8 @@ def run_case_file(
     on_result: Callable[[RunRecord], None] | None = None,
     warm_up: bool = True,
 ) -> list[RunRecord]:
-    """Run every case with every strategy of ``cf`` (cases outer, strategies inner).
+    """Run every case with every strategy of ``cf`` (cases outer, strategies inner), each with
+    :meth:`~experiments.config.cases.CaseFile.settings_for` its settings.
 
     Args:
         cf: A validated case file.
@@ -82,18 +87,19 @@ def run_case_file(
             Kernels missing from the cache are first compiled together, in
             parallel (:func:`~ckik_qp.compiled.precompile.precompile`).
     """
+    settings = {spec.label: cf.settings_for(spec) for spec in cf.strategies}
     if warm_up and cf.cases:
-        precompile(kernels_of(spec.build(cf.settings) for spec in cf.strategies))
+        precompile(kernels_of(spec.build(settings[spec.label]) for spec in cf.strategies))
         first = cf.cases[0]
-        one = replace(cf.settings, max_iterations=1)
         for spec in cf.strategies:
+            one = replace(settings[spec.label], max_iterations=1)
             solve(cf.robot, spec.build(one), first.start, first.target, one, record_trace=False)
     out: list[RunRecord] = []
     for case in cf.cases:
         for spec in cf.strategies:
-            strategy = spec.build(cf.settings)
-            res = solve(cf.robot, strategy, case.start, case.target, cf.settings, record_trace=record_trace)
-            rec = RunRecord(case.name, spec.label, res)
+            s = settings[spec.label]
+            res = solve(cf.robot, spec.build(s), case.start, case.target, s, record_trace=record_trace)
+            rec = RunRecord(case.name, spec.label, res, s)
             out.append(rec)
             if on_result is not None:
                 on_result(rec)

@@ -98,16 +98,17 @@ minima (``L0`` at 150 and ``theta_2`` at its limit) are 2-12 mm on a profile ove
 1 mm rule. Recentring every bounded variable on an orientation stall: blocked by the held bend.
 
 **theta = 0.** The strategy is meant for ``theta_boundary: reflect`` (``theta = 0``
-a chart boundary; the step then sees ``-theta_max`` as the lower bending limit).
-That is a loop setting, which a strategy cannot choose without a change to the
-core: set it in the configuration (``settings: {theta_boundary: reflect}``);
-:attr:`RadialQP.theta_boundary` records it.
+a chart boundary; the step then sees ``-theta_max`` as the lower bending limit), and
+says so in :attr:`RadialQP.loop_defaults`: the loop runs it so wherever the caller
+leaves ``theta_boundary`` unset (``settings=None``, or a configuration whose
+``settings:`` lacks the key). A ``theta_boundary: limit`` the caller sets is kept.
 """
 
 from __future__ import annotations
 
 import math
-from typing import Any
+from collections.abc import Mapping
+from typing import Any, ClassVar
 
 from ckik_qp import validation as val
 from ckik_qp.compiled.jit import jit_noalloc
@@ -1063,8 +1064,8 @@ class RadialQP(Strategy):
 
     name = "radial"
     summary = "radial-priority QP: distance, then orientation; escapes from stalls at limits (reflect)"
-    #: The loop setting the strategy is designed for (the configuration must set it).
-    theta_boundary = "reflect"
+    #: ``theta = 0`` is a chart boundary for it (module docstring), unless the caller sets ``theta_boundary``.
+    loop_defaults: ClassVar[Mapping[str, Any]] = {"theta_boundary": "reflect"}
 
     def __init__(
         self,

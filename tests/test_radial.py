@@ -49,7 +49,7 @@ def test_parameters_round_trip_and_the_compiled_step_carries_them():
     step = s.compiled_step()
     assert len(step.params) == 15 and step.params[3] == 1.0 and step.params[6] == 0.25
     assert step.params[13] == 0.0 and step.params[14] == 0.2  # the sweep: the feed L0, a fifth of its range
-    assert RadialQP.theta_boundary == "reflect"
+    assert RadialQP.loop_defaults == {"theta_boundary": "reflect"}
 
 
 def test_closed_form_level_one_equals_the_active_set_solver():

@@ -137,7 +137,8 @@ def solve_batch(
             Python path, once in all on the compiled path).
         starts: ``(B, n)`` start configurations within the limits.
         targets: ``B`` target poses.
-        settings: Loop settings (Sec. IV defaults).
+        settings: Loop settings (``None``: the strategy's
+            :meth:`~ckik_qp.ik.strategy.Strategy.loop_settings`).
         compiled: Use the compiled step when the strategy has one.
         engine: ``"auto"``, ``"loop"`` or ``"lanes"`` (:func:`ckik_qp.ik.engine.run_trials`):
             whether a compiled strategy runs in the lanes engine (``"auto"``: from
@@ -151,7 +152,6 @@ def solve_batch(
         raise InvalidInput("make_strategy", make_strategy, "a function returning a fresh Strategy (e.g. solvers.DRM)")
     if settings is not None:
         val.instance("settings", settings, LoopSettings, "LoopSettings")
-    cfg = settings or LoopSettings()
     try:
         S = np.asarray(starts, dtype=float)
     except (TypeError, ValueError):
@@ -164,6 +164,7 @@ def solve_batch(
     P_t, R_t = _targets_arrays(targets, B)
     first = make_strategy()
     val.instance("make_strategy()", first, Strategy, "a ckik_qp.Strategy")
+    cfg = settings if settings is not None else first.loop_settings()
     out = run_trials(
         robot,
         make_strategy,

@@ -401,8 +401,9 @@ class Controller:
             read here: build a new controller after changing them.
         settings: Loop settings: ``dt``, the twist limits and mode, the
             tolerances behind :attr:`StepResult.converged`, ``theta_boundary``
-            (defaults of Sec. IV). ``max_iterations`` and the stall settings
-            do not apply to single steps.
+            (``None``: the strategy's :meth:`~ckik_qp.ik.strategy.Strategy.loop_settings`,
+            the defaults of Sec. IV with its ``loop_defaults`` over them).
+            ``max_iterations`` and the stall settings do not apply to single steps.
         compiled: Run the strategy's compiled step when it has one (``False``: its
             :meth:`~ckik_qp.ik.strategy.Strategy.compute`, as ``solve(..., compiled=False)``).
 
@@ -442,7 +443,7 @@ class Controller:
             val.instance("settings", settings, LoopSettings, "LoopSettings")
         self.robot = robot
         self.strategy = _strategy(strategy)
-        self.settings = settings or LoopSettings()
+        self.settings = settings if settings is not None else self.strategy.loop_settings()
         n = robot.n
         cfg = self.settings
         lower, reflectable = step_limits(robot, cfg)
@@ -727,7 +728,7 @@ def step(
         strategy: A strategy instance or spec (``"drm"``, ``{"name": "hqp", ...}``).
         q: ``(n,)`` the current configuration, within the limits.
         target: A :class:`~ckik_qp.model.task.Target`, or a configuration whose pose is the target.
-        settings: Loop settings (defaults of Sec. IV).
+        settings: Loop settings (``None``: the strategy's ``loop_settings()``).
 
     Returns:
         The step: joint velocity, next configuration, errors at ``q`` and diagnostics.

@@ -92,7 +92,9 @@ def solve(
         strategy: The IK strategy (``reset`` is called first on the Python path).
         start: Start configuration (mm, rad), within the limits.
         target: Target pose.
-        settings: Loop settings (defaults of Sec. IV).
+        settings: Loop settings (``None``: the strategy's
+            :meth:`~ckik_qp.ik.strategy.Strategy.loop_settings`, the defaults of Sec. IV
+            with its :attr:`~ckik_qp.ik.strategy.Strategy.loop_defaults` over them).
         record_trace: Keep the full history in :attr:`IKResult.trace`.
         compiled: Run the strategy's compiled step when it has one (``False``:
             its :meth:`~ckik_qp.ik.strategy.Strategy.compute`, through the Python loop).
@@ -114,7 +116,7 @@ def solve(
     val.instance("target", target, Target, "a ckik_qp.Target")
     if settings is not None:
         val.instance("settings", settings, LoopSettings, "LoopSettings")
-    cfg = settings or LoopSettings()
+    cfg = settings if settings is not None else strategy.loop_settings()
     q0 = robot.check_configuration(start, "start")
     out = run_one(
         robot,

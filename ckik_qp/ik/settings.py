@@ -3,10 +3,12 @@
 from __future__ import annotations
 
 import math
+from collections.abc import Mapping
 from dataclasses import asdict, dataclass
 from typing import Any
 
 from ckik_qp import validation as val
+from ckik_qp.exceptions import InvalidInput, UnknownName
 from ckik_qp.model.task import TwistMode
 
 #: Most updates one run may take: the bound of ``max_iterations`` and of the control
@@ -107,3 +109,19 @@ class LoopSettings:
     def field_names(cls) -> tuple[str, ...]:
         """Names accepted in a ``settings:`` block."""
         return tuple(cls.__dataclass_fields__)
+
+    @classmethod
+    def from_mapping(cls, data: Mapping[str, Any], field: str = "settings") -> LoopSettings:
+        """Settings from a mapping of some fields (the others keep their defaults).
+
+        Raises:
+            UnknownName: A key that is no field, named ``<field>.<key>`` with the valid ones.
+            InvalidInput: A bad value, named ``<field>.<key>``.
+        """
+        for key in data:
+            if key not in cls.field_names():
+                raise UnknownName(f"{field}.{key}", key, sorted(cls.field_names()), "unknown key")
+        try:
+            return cls(**dict(data))
+        except InvalidInput as e:
+            raise InvalidInput(f"{field}.{e.field.removeprefix('settings.')}", e.value, e.expected) from None

@@ -16,13 +16,15 @@ from __future__ import annotations
 import inspect
 from collections.abc import Mapping
 from dataclasses import dataclass, field
+from types import MappingProxyType
 from typing import Any, ClassVar
 
 import numpy as np
 
 from ckik_qp import validation as val
-from ckik_qp.exceptions import StepFailed
+from ckik_qp.exceptions import InvalidInput, StepFailed
 from ckik_qp.ik.compiled_step import STATUS, CompiledStep
+from ckik_qp.ik.settings import LoopSettings
 from ckik_qp.model.robot import Robot
 from ckik_qp.validation import BoolArray, FloatArray
 
@@ -157,9 +159,37 @@ class Strategy:
     name: ClassVar[str] = ""
     #: One-line description for ``--help`` and reports.
     summary: ClassVar[str] = ""
+    #: The loop settings this strategy is designed for (:class:`~ckik_qp.ik.settings.LoopSettings`
+    #: field -> value), used wherever the caller leaves a setting unset (:meth:`loop_settings`):
+    #: ``settings=None`` in :func:`~ckik_qp.ik.loop.solve` and the other entry points, or a key
+    #: absent from a configuration's ``settings:``. Empty (the paper's loop) unless a strategy
+    #: says otherwise; checked when the subclass is defined.
+    loop_defaults: ClassVar[Mapping[str, Any]] = MappingProxyType({})
+
+    def __init_subclass__(cls, **kwargs: Any) -> None:
+        super().__init_subclass__(**kwargs)
+        where = f"{cls.__name__}.loop_defaults"
+        if not isinstance(cls.loop_defaults, Mapping):
+            raise InvalidInput(where, cls.loop_defaults, "a mapping of LoopSettings fields to values")
+        LoopSettings.from_mapping(cls.loop_defaults, where)
+        cls.loop_defaults = MappingProxyType(dict(cls.loop_defaults))
 
     def __init__(self, *, damping: float = 1e-6) -> None:
         self.damping = val.real("damping", damping, minimum=0.0)
+
+    @classmethod
+    def loop_settings(cls, given: Mapping[str, Any] | None = None) -> LoopSettings:
+        """The loop settings to run this strategy with: :attr:`loop_defaults`, then ``given`` over them.
+
+        Args:
+            given: The settings the caller set (a configuration's ``settings:`` with
+                its overrides); the other fields take this strategy's
+                :attr:`loop_defaults`, then :class:`~ckik_qp.ik.settings.LoopSettings`'s.
+
+        Raises:
+            InvalidInput: An unknown field or a bad value in ``given`` (named ``settings.<field>``).
+        """
+        return LoopSettings.from_mapping({**cls.loop_defaults, **(given or {})})
 
     def compiled_step(self) -> CompiledStep | None:
         """The compiled step the loop runs for this strategy, or ``None`` (the default: :meth:`compute`).

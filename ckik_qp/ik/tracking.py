@@ -106,7 +106,8 @@ def track(
         strategy: The strategy (reset first).
         start: Start configuration (mm, rad) within the limits.
         trajectory: Target poses sampled at the settings' ``dt``.
-        settings: Loop settings; ``dt`` must equal the trajectory's sample period.
+        settings: Loop settings; ``dt`` must equal the trajectory's sample period
+            (``None``: the strategy's :meth:`~ckik_qp.ik.strategy.Strategy.loop_settings`).
         compiled: Run the strategy's compiled step when it has one (``False``: its ``compute``).
     """
     val.instance("robot", robot, Robot, "a ckik_qp.Robot")
@@ -116,7 +117,7 @@ def track(
     )
     if settings is not None:
         val.instance("settings", settings, LoopSettings, "LoopSettings")
-    cfg = settings or LoopSettings()
+    cfg = settings if settings is not None else strategy.loop_settings()
     q0 = robot.check_configuration(start, "start")
     period = float(trajectory.times[1] - trajectory.times[0])
     if abs(period - cfg.dt) > 1e-12 * max(1.0, cfg.dt):

@@ -201,10 +201,11 @@ def baseline_latency(name: str, iterations: int = 2000, repeats: int = 3) -> Lat
 
 def ckik_latency(spec: str | dict[str, object], repeats: int = 3) -> LatencyRow:
     """Median per-iteration time of the project's loop over both Table III cases."""
-    robot, s = paper(), LoopSettings()
+    robot = paper()
     per_run = []
     total = 0
     build = {k: v for k, v in spec.items() if k != "label"} if isinstance(spec, dict) else spec
+    s = solvers.create(build).loop_settings()  # the strategy's own loop (its loop_defaults)
     for _ in range(repeats):
         wall, its = 0.0, 0
         for start, goal in TABLE3:
@@ -256,8 +257,8 @@ def batch_throughput(
     of Python, far more than the timed runs); ``None`` makes them here from ``seed``.
     """
     starts, targets = random_pairs(robot, batch, seed) if pairs is None else pairs
-    s = LoopSettings(max_iterations=max_iterations)
     build = {k: v for k, v in spec.items() if k != "label"} if isinstance(spec, dict) else spec
+    s = solvers.create(build).loop_settings({"max_iterations": max_iterations})
     solve_batch(robot, lambda: solvers.create(build), starts[:2], targets[:2], s, engine=engine)  # compile/load
     runs = [
         solve_batch(robot, lambda: solvers.create(build), starts, targets, s, engine=engine)
@@ -306,7 +307,7 @@ def latency_rows(strategies: list[str], baseline_iterations: int = 2000, repeats
             solvers.create(name),
             TABLE3[1][0],
             Target.from_configuration(paper(), TABLE3[1][1]),
-            LoopSettings(max_iterations=5),
+            solvers.create(name).loop_settings({"max_iterations": 5}),
         )  # load compiled code outside the timing
         rows.append(ckik_latency(name, repeats=repeats))
         if name in BASELINES:

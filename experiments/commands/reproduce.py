@@ -42,7 +42,13 @@ def run(args: argparse.Namespace) -> int:
     print(
         f"Table III (paper Sec. IV): dt = {s.dt:g} s, damping = {s.damping:g}, thresholds "
         f"{s.position_tolerance:g} mm / {s.orientation_tolerance:g} rad, at most {s.max_iterations} iterations, "
-        f"twist = {s.twist.value}\n"
+        f"twist = {s.twist.value}"
     )
+    base = s.to_mapping()
+    for spec in cf.strategies:  # a strategy's own loop_defaults, where they change a setting
+        own = {k: v for k, v in cf.settings_for(spec).to_mapping().items() if v != base[k]}
+        if own:
+            print(f"{spec.label} runs with " + ", ".join(f"{k} = {v}" for k, v in own.items()) + " (its loop_defaults)")
+    print()
     print(convergence_table(records))
     return 0

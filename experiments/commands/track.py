@@ -61,9 +61,11 @@ def run(args: argparse.Namespace) -> int:
     written = []
     first = tf.cases[0]
     warm = Trajectory(first.trajectory.times[:3], first.trajectory.positions[:3], first.trajectory.rotations[:3])
-    precompile(kernels_of(spec.build(tf.settings) for spec in specs))
+    settings = {spec.label: tf.settings_for(spec) for spec in specs}
+    boundaries = {label: s.theta_boundary.value for label, s in settings.items()}
+    precompile(kernels_of(spec.build(settings[spec.label]) for spec in specs))
     for spec in specs:  # load each strategy's compiled code before any period is timed
-        track(tf.robot, spec.build(tf.settings), first.start, warm, tf.settings)
+        track(tf.robot, spec.build(settings[spec.label]), first.start, warm, settings[spec.label])
     stems: list[str] = []
     if args.plot:
         from experiments.plots.style import file_stems, save
@@ -73,11 +75,14 @@ def run(args: argparse.Namespace) -> int:
     for i, case in enumerate(tf.cases):
         results = []
         for spec in specs:
-            res = track(tf.robot, spec.build(tf.settings), case.start, case.trajectory, tf.settings)
+            s = settings[spec.label]
+            res = track(tf.robot, spec.build(s), case.start, case.trajectory, s)
             records.append({"path": case.name, **res.record(), "strategy": spec.label})
             results.append((spec.label, res))
         if args.plot:
-            fig = plot_tracking(tf.robot, case.name, case.trajectory, results, tf.settings, log=not args.linear).figure
+            fig = plot_tracking(
+                tf.robot, case.name, case.trajectory, results, tf.settings, log=not args.linear, boundaries=boundaries
+            ).figure
             written.append(save(fig, Path(args.plot) / figure_name(stems[i], args.format), args.format))
     if args.json:
         print_json(records)

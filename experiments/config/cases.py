@@ -31,7 +31,7 @@ Schema (YAML)::
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -45,7 +45,7 @@ from ckik_qp.ik.strategy import Strategy
 from ckik_qp.model.robot import Robot
 from ckik_qp.model.task import Target
 from ckik_qp.validation import FloatArray
-from experiments.config.schema import Real, StrictModel, known_keys, validate
+from experiments.config.schema import Real, StrictModel, validate
 from experiments.config.yamlio import load_yaml
 
 
@@ -93,6 +93,12 @@ class StrategySpec:
             field=f"strategies[{self.label}]",
         )
 
+    def loop_settings(self, given: Mapping[str, Any], field: str = "settings") -> LoopSettings:
+        """The settings this strategy runs with: ``given`` (the file's, with overrides) over its
+        :attr:`~ckik_qp.ik.strategy.Strategy.loop_defaults`, over the defaults of Sec. IV."""
+        defaults = solvers.REGISTRY.get(self.name, f"strategies[{self.label}]").loop_defaults
+        return LoopSettings.from_mapping({**defaults, **given}, field)
+
 
 @dataclass(frozen=True)
 class Case:
@@ -116,23 +122,33 @@ class Case:
 
 @dataclass(frozen=True)
 class CaseFile:
-    """A validated case file."""
+    """A validated case file.
+
+    Attributes:
+        robot: The manipulator.
+        settings: The file's ``settings:`` over the defaults of Sec. IV.
+        strategies: The strategies to run.
+        cases: The cases.
+        source: The file.
+        given: The ``settings:`` keys the file set: a strategy runs with these over its own
+            ``loop_defaults`` (:meth:`settings_for`).
+    """
 
     robot: Robot
     settings: LoopSettings
     strategies: tuple[StrategySpec, ...]
     cases: tuple[Case, ...]
     source: str = "<memory>"
+    given: Mapping[str, Any] = field(default_factory=dict)
+
+    def settings_for(self, spec: StrategySpec) -> LoopSettings:
+        """The settings ``spec`` runs with (:meth:`StrategySpec.loop_settings` of :attr:`given`)."""
+        return spec.loop_settings(self.given)
 
 
 def build_settings(data: Mapping[str, Any], field: str = "settings") -> LoopSettings:
-    """``LoopSettings`` from a mapping, naming unknown keys."""
-    known_keys(field, data, LoopSettings.field_names())
-    try:
-        return LoopSettings(**dict(data))
-    except InvalidInput as e:
-        name = e.field.removeprefix("settings.")
-        raise InvalidInput(f"{field}.{name}", e.value, e.expected) from None
+    """``LoopSettings`` from a mapping, naming unknown keys (:meth:`LoopSettings.from_mapping`)."""
+    return LoopSettings.from_mapping(data, field)
 
 
 def strategy_specs(
@@ -207,7 +223,7 @@ def parse_case_file(data: Any, source: str = "<memory>") -> CaseFile:
             start = robot.clip(start)
         target, q_target = build_target(robot, c.target, f"{where}.target")
         cases.append(Case(c.name, start, target, q_target, c.title))
-    return CaseFile(robot, settings, strategies, tuple(cases), source)
+    return CaseFile(robot, settings, strategies, tuple(cases), source, dict(spec.settings))
 
 
 def load_case_file(path: str | Path) -> CaseFile:

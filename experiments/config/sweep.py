@@ -31,7 +31,7 @@ import itertools
 import json
 import math
 from collections.abc import Mapping
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -114,7 +114,8 @@ class Run:
 
     Attributes:
         point: The grid point.
-        settings: Loop settings with the point's ``settings.*`` values.
+        settings: Loop settings with the point's ``settings.*`` values (over the config's
+            ``settings:``, over the strategy's ``loop_defaults``).
         strategy: The strategy with the point's ``strategy.*`` values in its parameters.
         grid: Full key -> value of the keys that apply to this strategy.
     """
@@ -141,6 +142,8 @@ class SweepConfig:
         trials: Number of pairs.
         description: Free text.
         source: The config file.
+        given: The ``settings:`` keys the config set: each strategy runs with these (and the
+            grid point's) over its own ``loop_defaults`` (:meth:`run`).
     """
 
     name: str
@@ -154,6 +157,7 @@ class SweepConfig:
     trials: int
     description: str = ""
     source: str = "<memory>"
+    given: Mapping[str, Any] = field(default_factory=dict)
 
     # --------------------------------------------------------------- grid
     def points(self) -> list[GridPoint]:
@@ -188,8 +192,8 @@ class SweepConfig:
             else:
                 params[axis.name] = value
         where = f"grid point {point.index} ({', '.join(f'{k}={v!r}' for k, v in grid.items()) or 'no grid'})"
-        settings = build_settings({**self.settings.to_mapping(), **settings_over}, field=f"{where}: settings")
         strategy = StrategySpec(spec.label, spec.name, params)
+        settings = strategy.loop_settings({**self.given, **settings_over}, field=f"{where}: settings")
         try:
             strategy.build(settings)
         except InvalidInput as e:
@@ -344,6 +348,7 @@ def parse_sweep(data: Any, source: str = "<memory>", base_dir: Path | None = Non
         trials=trials,
         description=spec.description or "",
         source=source,
+        given=dict(spec.settings),
     )
 
 

@@ -22,7 +22,8 @@ Schema (YAML)::
 from __future__ import annotations
 
 import csv
-from dataclasses import dataclass
+from collections.abc import Mapping
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Literal
 
@@ -99,12 +100,26 @@ class TrackingCase:
 
 @dataclass(frozen=True)
 class TrackingFile:
-    """A validated tracking file."""
+    """A validated tracking file.
+
+    Attributes:
+        robot: The manipulator.
+        settings: The file's ``settings:`` (with the overrides) over the defaults of Sec. IV.
+        strategies: The strategies to run.
+        cases: The paths.
+        given: The settings keys the file and the overrides set: a strategy runs with these
+            over its own ``loop_defaults`` (:meth:`settings_for`).
+    """
 
     robot: Robot
     settings: LoopSettings
     strategies: tuple[StrategySpec, ...]
     cases: tuple[TrackingCase, ...]
+    given: Mapping[str, Any] = field(default_factory=dict)
+
+    def settings_for(self, spec: StrategySpec) -> LoopSettings:
+        """The settings ``spec`` runs with (:meth:`StrategySpec.loop_settings` of :attr:`given`)."""
+        return spec.loop_settings(self.given)
 
 
 def read_pose_csv(path: Path, field: str) -> tuple[list[float], FloatArray, FloatArray]:
@@ -173,7 +188,8 @@ def parse_tracking_file(data: Any, base: Path = Path("."), overrides: dict[str, 
     """Validate a parsed tracking file; ``overrides`` replace keys of its ``settings``."""
     spec = validate(TrackingFileSpec, data)
     robot = Robot.from_mapping(spec.robot)
-    settings = build_settings({**spec.settings, **(overrides or {})})
+    given = {**spec.settings, **(overrides or {})}
+    settings = build_settings(given)
     strategies = strategy_specs(spec.strategies, settings)
     cases = []
     names: set[str] = set()
@@ -184,7 +200,7 @@ def parse_tracking_file(data: Any, base: Path = Path("."), overrides: dict[str, 
         names.add(c.name)
         traj = build_trajectory(robot, c, settings.dt, base, where)
         cases.append(TrackingCase(c.name, robot.check_configuration(c.start, f"{where}.start"), traj))
-    return TrackingFile(robot, settings, strategies, tuple(cases))
+    return TrackingFile(robot, settings, strategies, tuple(cases), given)
 
 
 def load_tracking_file(path: str | Path, overrides: dict[str, Any] | None = None) -> TrackingFile:

@@ -27,7 +27,16 @@ from ckik_qp.model.robot import Robot
 from experiments.config.cases import Case
 from experiments.plots.errors import ErrorPlot, end_times, plot_errors
 from experiments.plots.manipulator import PANEL_HEIGHT, PosePlot, plot_poses, pose_grid
-from experiments.plots.style import Container, drawable, file_stems, in_label_order, new_figure, save, time_scale
+from experiments.plots.style import (
+    Container,
+    drawable,
+    file_stems,
+    in_label_order,
+    labels_with_boundaries,
+    new_figure,
+    save,
+    time_scale,
+)
 from experiments.plots.trajectories import TrajectoryPlot, plot_trajectories, variable_grid
 from experiments.runner import RunRecord
 
@@ -53,13 +62,19 @@ def case_records(records: Sequence[RunRecord], case: str) -> list[RunRecord]:
     return out
 
 
-def case_title(case: Case, settings: LoopSettings, labels: Sequence[str]) -> str:
-    """The overview's title: the case, what it reproduces, the strategies and the settings."""
+def case_title(case: Case, settings: LoopSettings, records: Sequence[RunRecord]) -> str:
+    """The overview's title: the case, what it reproduces, the strategies and the settings.
+
+    A strategy that ran with another ``theta_boundary`` (its ``loop_defaults``) is marked with it.
+    """
     head = f"case {case.name}" + (f": {case.title}" if case.title else "")
+    headline = settings.theta_boundary.value
+    own = {r.label: r.settings.theta_boundary.value for r in records if r.settings is not None}
     return drawable(
-        f"{head}\n{', '.join(labels)}; dt = {settings.dt:g} s, damping {settings.damping:g}, thresholds "
+        f"{head}\n{labels_with_boundaries([r.label for r in records], headline, own)}; dt = {settings.dt:g} s, "
+        f"damping {settings.damping:g}, thresholds "
         f"{settings.position_tolerance:g} mm / {settings.orientation_tolerance:g} rad, "
-        f"theta_boundary = {settings.theta_boundary.value}"
+        f"theta_boundary = {headline}"
     )
 
 
@@ -107,7 +122,7 @@ def plot_case_overview(
     top.suptitle("(a) configuration variables", x=0.01, ha="left", fontweight="bold")
     middle.suptitle("(b) position and orientation errors", x=0.01, ha="left", fontweight="bold")
     bottom.suptitle("(c) start, target and final poses", x=0.01, ha="left", fontweight="bold")
-    fig.suptitle(case_title(case, settings, [r.label for r in records]), fontsize="large")
+    fig.suptitle(case_title(case, settings, records), fontsize="large")
     return CaseOverview(fig, traj, errs, poses)
 
 
@@ -165,6 +180,6 @@ def write_case_figures(
         if kind != "overview":
             root = figure.get_figure(root=True)
             if root is not None:
-                root.suptitle(case_title(case, settings, [r.label for r in records]), fontsize="medium")
+                root.suptitle(case_title(case, settings, records), fontsize="medium")
         paths.append(save(figure, path, fmt))
     return paths

@@ -19,7 +19,7 @@ import hashlib
 import io
 import math
 import re
-from collections.abc import Callable, Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, TypeVar
@@ -126,6 +126,17 @@ def in_label_order(items: Sequence[T], label: Callable[[T], str]) -> list[T]:
     """
     rank = {name: i for i, name in enumerate(ordered([label(x) for x in items]))}
     return sorted(items, key=lambda x: rank[label(x)])
+
+
+def labels_with_boundaries(labels: Sequence[str], headline: str, boundaries: Mapping[str, str] | None) -> str:
+    """``crmrc, drm, radial (theta_boundary = reflect)``: the labels, each whose ``theta_boundary``
+    (``boundaries``, label -> value) is not the title's ``headline`` one marked with its own
+    (a strategy's ``loop_defaults``)."""
+    own = boundaries or {}
+    return ", ".join(
+        label + (f" (theta_boundary = {own[label]})" if own.get(label, headline) != headline else "")
+        for label in labels
+    )
 
 
 def look(label: str) -> StrategyStyle:

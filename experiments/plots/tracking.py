@@ -23,7 +23,7 @@ first. :func:`figure_name` is the file name ``ckik track --plot DIR`` writes.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from typing import Any, cast
 
@@ -48,6 +48,7 @@ from experiments.plots.style import (
     apply_log_range,
     drawable,
     in_label_order,
+    labels_with_boundaries,
     line_style,
     log_range,
     marker_style,
@@ -116,11 +117,18 @@ def figure_name(stem: str, fmt: str) -> str:
     return f"track-{stem}.{fmt}"
 
 
-def tracking_title(path: str, settings: LoopSettings, labels: Sequence[str]) -> str:
-    """``tracking 'circle': theta_boundary = limit, dt = 0.001 s, damping 1e-06; crmrc, drm``."""
+def tracking_title(
+    path: str, settings: LoopSettings, labels: Sequence[str], boundaries: Mapping[str, str] | None = None
+) -> str:
+    """``tracking 'circle': theta_boundary = limit, dt = 0.001 s, damping 1e-06; crmrc, drm``.
+
+    A label whose own ``theta_boundary`` (``boundaries``) differs is marked with it.
+    """
+    headline = settings.theta_boundary.value
     return drawable(
-        f"tracking {path!r}: theta_boundary = {settings.theta_boundary.value}, dt = {settings.dt:g} s, "
-        f"damping {settings.damping:g}, one IK iteration per period\n{', '.join(labels)}"
+        f"tracking {path!r}: theta_boundary = {headline}, dt = {settings.dt:g} s, "
+        f"damping {settings.damping:g}, one IK iteration per period\n"
+        + labels_with_boundaries(labels, headline, boundaries)
     )
 
 
@@ -146,6 +154,7 @@ def plot_tracking(
     settings: LoopSettings,
     *,
     log: bool = True,
+    boundaries: Mapping[str, str] | None = None,
 ) -> TrackingPlot:
     """Tip path, errors and configuration variables of every strategy on one path.
 
@@ -156,6 +165,8 @@ def plot_tracking(
         results: ``(label, result)`` per strategy.
         settings: The loop settings of the runs (``dt``, ``theta_boundary``, damping).
         log: Logarithmic error axes (the default; ``False``: linear from 0).
+        boundaries: Label -> the ``theta_boundary`` it ran with, where a strategy's own
+            ``loop_defaults`` made it differ from ``settings`` (for the title).
     """
     dt = settings.dt
     results = in_label_order(results, lambda r: r[0])
@@ -259,7 +270,7 @@ def plot_tracking(
     # (c) configuration variables
     traj = plot_variable_traces(robot, [(label, res.trace) for label, res in results], dt, figure=bottom, markers=True)
     bottom.suptitle("(c) configuration variables", x=0.01, ha="left", fontweight="bold")
-    title = tracking_title(path, settings, labels)
+    title = tracking_title(path, settings, labels, boundaries)
     fig.suptitle(title, fontsize="large")
     return TrackingPlot(fig, tuple(series), desired, ax3, ax2, plane, ax_p, ax_r, ax_a, traj, ranges, title)
 

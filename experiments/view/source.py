@@ -235,10 +235,11 @@ def _track_source(
     tf = parse_tracking_file(data, path.parent)
     specs = select_strategies(tf.strategies, strategies, tf.settings)
     case = tf.cases[_pick([c.name for c in tf.cases], name, "paths", str(path))]
-    precompile(kernels_of(spec.build(tf.settings) for spec in specs))
+    precompile(kernels_of(spec.build(tf.settings_for(spec)) for spec in specs))
     runs = []
     for spec in specs:
-        res = track(tf.robot, spec.build(tf.settings), case.start, case.trajectory, tf.settings)
+        settings = tf.settings_for(spec)
+        res = track(tf.robot, spec.build(settings), case.start, case.trajectory, settings)
         if res.completed:
             outcome = f"tracked {res.periods} periods, max eps_p {res.max_position_error:.3g} mm"
         else:
