@@ -197,3 +197,28 @@ def test_reproduce_names_a_strategy_s_own_setting_under_its_header(capsys):
         own = solvers.REGISTRY.get(name).loop_defaults
         assert f"{name} runs with " + ", ".join(f"{k} = {v}" for k, v in own.items()) + " (its loop_defaults)" in out
     assert "drm runs with" not in out
+
+
+def test_a_resumed_sweep_refuses_a_label_whose_runs_would_now_have_other_settings(tmp_path, monkeypatch):
+    """A store made before radial reflected by default must not get rows that reflect under the same label."""
+    from types import MappingProxyType
+
+    from experiments.sweeps.runner import run_sweep
+    from experiments.sweeps.store import Store
+
+    data = {**_sweep({"max_iterations": 20}), "strategies": ["radial", "drm"]}
+    radial = solvers.REGISTRY.get("radial")
+    monkeypatch.setattr(radial, "loop_defaults", MappingProxyType({}))  # as before it had loop_defaults
+    run_sweep(parse_sweep(data), tmp_path, workers=0, quiet=True)
+    monkeypatch.undo()
+    more = parse_sweep({**data, "trials": 4})
+    with pytest.raises(
+        InvalidInput,
+        match=r"^strategies\[radial\]: got \{'theta_boundary': 'reflect'\}, expected the "
+        r"settings its rows at grid point 0 ran with in .*\(theta_boundary = 'limit'\); give it a new label",
+    ):
+        run_sweep(more, tmp_path, workers=0, quiet=True)
+    with Store(tmp_path) as store:
+        assert store.count("s") == 4  # nothing written by the refused resume
+    summary = run_sweep(parse_sweep({**data, "trials": 4, "strategies": ["drm"]}), tmp_path, workers=0, quiet=True)
+    assert summary.computed == 2  # a label whose settings did not change resumes

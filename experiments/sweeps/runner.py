@@ -24,6 +24,7 @@ interrupt, after which every row computed so far is in the store.
 from __future__ import annotations
 
 import contextlib
+import json
 import logging
 import math
 import multiprocessing
@@ -647,6 +648,7 @@ def run_sweep(
     try:
         store = Store(out)
         try:
+            _check_stored_settings(store, config)
             store.register_sweep(
                 config.name,
                 config.fingerprint(),
@@ -694,6 +696,33 @@ def run_sweep(
         elapsed_s=time.perf_counter() - t0,
         executor=executor.description,
     )
+
+
+def _check_stored_settings(store: Store, config: SweepConfig) -> None:
+    """Refuse to resume a label whose stored rows ran with other loop settings than its runs would now.
+
+    The fingerprint pins the config's ``settings:``, and a label its name and parameters; a
+    strategy's ``loop_defaults`` (or a change of them) can still change the settings a label runs
+    with, and its new rows would then be mixed with the old ones.
+
+    Raises:
+        InvalidInput: Naming the label, the grid point and the settings that differ.
+    """
+    if {i.name: i.fingerprint for i in store.sweeps()}.get(config.name) != config.fingerprint():
+        return  # a new sweep, or another one of this name (which ``register_sweep`` refuses)
+    stored = store.stored_settings(config.name)
+    for run in config.runs():
+        before = stored.get((run.strategy.label, run.point.index))
+        now = json.loads(json.dumps(run.settings.to_mapping()))
+        if before is not None and before != now:
+            changed = {k: (before.get(k), v) for k, v in now.items() if before.get(k) != v}
+            raise InvalidInput(
+                f"strategies[{run.strategy.label}]",
+                {k: new for k, (_, new) in changed.items()},
+                f"the settings its rows at grid point {run.point.index} ran with in {store.path} "
+                f"({', '.join(f'{k} = {old!r}' for k, (old, _) in changed.items())}); give it a new label "
+                "or use another --out",
+            )
 
 
 def _strategies(jobs: Iterable[Job]) -> list[Strategy]:

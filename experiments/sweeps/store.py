@@ -426,6 +426,14 @@ class Store:
         """Keys of the rows already stored for ``sweep``."""
         return {r[0] for r in self.conn.execute("SELECT key FROM trials WHERE sweep = ?", (sweep,))}
 
+    def stored_settings(self, sweep: str) -> dict[tuple[str, int], dict[str, Any]]:
+        """The loop settings of one stored row per (strategy label, grid point) of ``sweep``.
+
+        Every row of a label at a grid point is run with the same settings, so one row tells them.
+        """
+        query = "SELECT strategy, grid_point, MIN(settings) FROM trials WHERE sweep = ? GROUP BY strategy, grid_point"
+        return {(str(label), int(point)): json.loads(text) for label, point, text in self.conn.execute(query, (sweep,))}
+
     def write(self, rows: Iterable[TrialRow]) -> int:
         """Insert ``rows`` in one transaction; returns how many were new.
 
