@@ -39,6 +39,19 @@ negligible far from the target and not near it. :math:`\\varepsilon_p` falls at 
 commanded rate whenever a feasible motion can make it fall, and level 2 has five
 degrees of freedom instead of three on the paper robot.
 
+**Drift guard.** The radial row sees only the first-order change of the distance. Moving the tip by
+:math:`d` across :math:`\\hat u` raises :math:`\\varepsilon_p` by :math:`|d|^2 / (2 \\varepsilon_p)`, which
+near the target (a fraction of a millimetre, where the saturated twist still commands ``v_lim`` and hides
+:math:`\\varepsilon_p`) can exceed the commanded fall: on three-segment design pairs level 2 moved the tip
+sideways at hundreds of mm/s with ``L0`` and ``theta_1`` at limits, and the distance rose 1-2 mm. The same
+sideways step turns :math:`\\hat u` by :math:`|d| / \\varepsilon_p`, so the rise is :math:`|d|\\,|\\Delta\\hat u| / 2`,
+from the previous step's :math:`d` and :math:`\\hat u` (per-trial state). While that exceeds
+``drift_ratio`` times :math:`\\|v\\| \\Delta t`, level 1 is the whole position task (:func:`_drifting`); the
+escapes' choice between a feed sweep and a push still follows ``near_speed`` alone. ``drift_ratio = 0.1``
+was set equal to ``ratio`` and not tuned; on the design sets (uniform seeds 5-6, near-limit seed 2, straight
+seed 3, three-segment seeds 4-6) it removed every rise above 1 mm (3 of 2200 three-segment runs) and lost no
+pair.
+
 **Level 2, orientation and the rest of the position.** Within the level-1 optimal
 set, :math:`A y = A y_1` with :math:`A` the level-1 row(s),
 
@@ -130,7 +143,7 @@ from solvers.hqp import _keep_inside
 VELOCITY_MODES = ("scaled", "hard")
 
 #: Entries of the per-trial state's header; the three blocks of ``n`` entries follow it (:func:`radial_state_size`).
-STATE_HEADER = 8
+STATE_HEADER = 12
 # Slots of the header, ``state[_S_...]`` (counts are whole numbers stored as floats):
 #: The step code of the last step (``STEP_OK``, ``STEP_FALLBACK``, ``STEP_LEVEL1_FAILED``, ``STEP_LEVEL2_FAILED``).
 _S_STEP_CODE = STATUS
@@ -148,6 +161,10 @@ _S_SWEEP_DIR = 5
 _S_SWEEP_END = 6
 #: Feed sweeps started in the run (count): odd before a sweep away from the middle of the range.
 _S_SWEEPS = 7
+#: First of three slots: the previous step's direction to the target, ``u = v / |v|`` (:func:`_remember_motion`).
+_S_LAST_U = 8
+#: The squared length of the previous step's predicted tip displacement across ``u``, mm^2 (0: none).
+_S_LAST_ACROSS2 = 11
 # Blocks of ``n`` entries after the header, block ``b`` at ``state[STATE_HEADER + b n : STATE_HEADER + (b + 1) n]``:
 #: The escape directions ``s_i`` in {-1, 0, +1} (nonzero: variable ``i`` is in ``E``, or a candidate between escapes).
 _B_ESCAPE = 0
@@ -173,6 +190,7 @@ _P_NEAR_SPEED = 11  #: linear speed below which level 1 is the whole position ta
 _P_ESCAPE_FRACTION = 12  #: fraction of the range inside at which an escaping variable is released
 _P_SWEEP_VARIABLE = 13  #: index of the swept variable (-1: no sweep)
 _P_SWEEP_FRACTION = 14  #: fraction of its range one sweep moves it
+_P_DRIFT_RATIO = 15  #: predicted second-order rise over commanded first-order fall above which level 1 is whole
 #: Step codes in ``state[_S_STEP_CODE]``.
 STEP_OK = 0
 STEP_FALLBACK = 1  #: level 2 not solved: the step is the level-1 solution
@@ -201,6 +219,11 @@ def radial_state_size(n: int) -> int:
     * ``state[6]``, ``_S_SWEEP_END``: value of the swept variable at which the sweep ends, in its units
       (mm for the feed ``L0``).
     * ``state[7]``, ``_S_SWEEPS``: feed sweeps started in the run (count).
+    * ``state[8:11]``, ``_S_LAST_U``: the previous step's ``u = v / |v|``, dimensionless.
+    * ``state[11]``, ``_S_LAST_ACROSS2``: the squared length of the previous step's tip displacement
+      across ``u``, ``|(I - u u^T) J_v qd dt|^2``, mm^2 (first order; 0 before the first step or after
+      ``v = 0``). The header stays small so that the state of the paper robot (30 entries) fits the lanes
+      engine's rows.
 
     Then three blocks of ``n``, block ``b`` at ``state[STATE_HEADER + b n : STATE_HEADER + (b + 1) n]``:
 
@@ -498,13 +521,15 @@ def _level1(
     mult: FloatArray,
     fast: FloatArray,
     rest: FloatArray,
+    whole: bool,
 ) -> tuple[int, int]:
     """Level 1, the distance: its row(s) ``A = M1`` and ``y_1 = argmin_{lb <= y <= ub} |A y - r1|^2 + rho |y|^2``.
 
     Far from the target (``|v| >= near_speed`` and ``|v| > 0``) one row, the radial one:
     ``A = u^T J_v D`` with ``u = v / |v|`` and ``r1 = |v|`` (mm/s), solved in closed form by
     :func:`one_row_box_ls`. Near it (``|v| < near_speed``, or ``v = 0``) the whole position task, three rows:
-    ``A = J_v D``, ``r1 = v``. When the closed form does not apply (``rho = 0``) or there are three rows, the
+    ``A = J_v D``, ``r1 = v``; so too when ``whole`` (:func:`_drifting`).
+    When the closed form does not apply (``rho = 0``) or there are three rows, the
     active-set solver runs from ``y = 0``, warm-started with level 1's working set ``st1``.
 
     Args:
@@ -523,13 +548,14 @@ def _level1(
         mult: Multiplier scratch of the active-set solver (``n + 3``).
         fast: Scratch of the closed form (:func:`_fast_workspace_size`).
         rest: Workspace of the active-set solver.
+        whole: Level 1 is the whole position task whatever ``|v|`` (the sideways drift of :func:`_drifting`).
 
     Returns:
         ``(k1, status)``: the number of rows (1 or 3) and the solver status (``SOLVED`` on success).
     """
     n = qd_max.shape[0]
     nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
-    k1 = 1 if nv >= near_speed and nv > 0.0 else 3
+    k1 = 1 if nv >= near_speed and nv > 0.0 and not whole else 3
     if k1 == 1:
         for i in range(n):
             s = 0.0
@@ -791,7 +817,7 @@ def _stall_update(
         ub: Upper bounds of ``y``.
         qd: The step, ``qd`` (mm/s, rad/s).
         escaping: An escape was under way at this step.
-        near: Level 1 was the whole position task (``k1 = 3``).
+        near: Level 1 was the whole position task because ``|v| < near_speed`` (not because of drift).
         params: The step's parameters (:func:`radial_velocity`).
         state: The per-trial state, updated.
         esc: The escape directions ``s``, updated between escapes.
@@ -893,6 +919,62 @@ def _start_sweep(
 
 
 @jit_noalloc
+def _drifting(v: FloatArray, dt: float, ratio: float, state: FloatArray) -> bool:
+    """Whether the previous step's sideways motion raises the distance more than ``ratio`` of the commanded fall.
+
+    Moving the tip by ``d`` across the direction ``u`` to the target raises the distance
+    :math:`\\varepsilon_p` by :math:`|d|^2 / (2 \\varepsilon_p)` to second order, which the radial row of
+    level 1 does not see; and it turns ``u`` by :math:`|\\Delta u| = |d| / \\varepsilon_p`. So, with the
+    previous step's ``d`` and ``u`` (:func:`_remember_motion`), the second-order rise per step is
+    :math:`|d|\\,|\\Delta u| / 2`, observable although the saturated twist hides :math:`\\varepsilon_p`; the step
+    is drifting when that exceeds ``ratio`` times the commanded fall :math:`|v| \\Delta t`.
+
+    Args:
+        v: Commanded linear velocity, mm/s.
+        dt: Time step, s.
+        ratio: ``drift_ratio``.
+        state: The per-trial state (:func:`radial_state_size`).
+    """
+    nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if nv == 0.0:
+        return False
+    turn = 0.0
+    for a in range(3):
+        turn += (v[a] / nv - state[_S_LAST_U + a]) ** 2
+    return 0.5 * math.sqrt(state[_S_LAST_ACROSS2] * turn) > ratio * nv * dt
+
+
+@jit_noalloc
+def _remember_motion(J: FloatArray, v: FloatArray, qd: FloatArray, dt: float, state: FloatArray) -> None:
+    """Keep ``u = v / |v|`` and the squared length of the tip displacement across it,
+    :math:`|(I - u u^T) J_v \\dot q \\Delta t|^2`, mm^2 (0 when ``v = 0``)."""
+    nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    if nv == 0.0:
+        state[_S_LAST_ACROSS2] = 0.0
+        return
+    n = qd.shape[0]
+    d0 = 0.0
+    d1 = 0.0
+    d2 = 0.0
+    for i in range(n):
+        d0 += J[0, i] * qd[i] * dt
+        d1 += J[1, i] * qd[i] * dt
+        d2 += J[2, i] * qd[i] * dt
+    u0 = v[0] / nv
+    u1 = v[1] / nv
+    u2 = v[2] / nv
+    along = d0 * u0 + d1 * u1 + d2 * u2
+    across = 0.0
+    across += (d0 - along * u0) ** 2
+    across += (d1 - along * u1) ** 2
+    across += (d2 - along * u2) ** 2
+    state[_S_LAST_U] = u0
+    state[_S_LAST_U + 1] = u1
+    state[_S_LAST_U + 2] = u2
+    state[_S_LAST_ACROSS2] = across
+
+
+@jit_noalloc
 def radial_velocity(
     q: FloatArray,
     J: FloatArray,
@@ -916,7 +998,7 @@ def radial_velocity(
     (:func:`_scaled_velocity`) and the stall test (:func:`_stall_update`).
 
     ``params = (damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
-    escape_fraction, sweep_variable, sweep_fraction)`` (:meth:`RadialQP.compiled_step`).
+    escape_fraction, sweep_variable, sweep_fraction, drift_ratio)`` (:meth:`RadialQP.compiled_step`).
     ``state`` is the ABI state of :func:`radial_state_size` entries; on a failed level the step is NaN and
     ``state[_S_STEP_CODE]`` negative.
     """
@@ -971,7 +1053,8 @@ def radial_velocity(
     rest = ws[o:]
     escaping = _escape_progress(q, lower, upper, escape_fraction, sweep, state, esc)
     _step_box(q, lower, upper, qd_max, dt, hard, lb, ub, ones, d2)
-    k1, s1 = _level1(J, v, qd_max, near_speed, rho, lb, ub, ones, M1, r1, y1, st1, mult, fast, rest)
+    whole = params[_P_DRIFT_RATIO] > 0.0 and _drifting(v, dt, params[_P_DRIFT_RATIO], state)
+    k1, s1 = _level1(J, v, qd_max, near_speed, rho, lb, ub, ones, M1, r1, y1, st1, mult, fast, rest, whole)
     if s1 != SOLVED:
         st1[:] = 0.0
         st2[:] = 0.0
@@ -993,7 +1076,10 @@ def radial_velocity(
         y = y1
         st2[:] = 0.0
     scale = _scaled_velocity(q, y, qd_max, hard, dt, lower, upper, out)
-    _stall_update(q, J, v, w, lower, upper, qd_max, dt, y, lb, ub, out, escaping, k1 == 3, params, state, esc, held)
+    nv = math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+    near = not (nv >= near_speed and nv > 0.0)  # the target is near (not merely drifting)
+    _stall_update(q, J, v, w, lower, upper, qd_max, dt, y, lb, ub, out, escaping, near, params, state, esc, held)
+    _remember_motion(J, v, out, dt, state)
     state[_S_STEP_CODE] = code
     state[_S_SOLVER_STATUS] = 0.0 if code == STEP_OK else s2
     return scale
@@ -1060,6 +1146,9 @@ class RadialQP(Strategy):
         sweep_variable: The variable swept along the position manifold on an orientation stall with the
             position converged (integer >= -1; 0, the feed ``L0``, by default; -1: no sweep).
         sweep_fraction: How far one sweep moves it, as a fraction of its range, in ``[0, 1]`` (0: no sweep).
+        drift_ratio: Level 1 is the whole position task while the previous step's sideways motion raises the
+            distance, to second order, by more than this fraction of the commanded fall (:func:`_drifting`),
+            ``>= 0`` (0: no guard).
     """
 
     name = "radial"
@@ -1085,6 +1174,7 @@ class RadialQP(Strategy):
         escape_fraction: float = 0.05,
         sweep_variable: int = 0,
         sweep_fraction: float = 0.2,
+        drift_ratio: float = 0.1,
     ) -> None:
         super().__init__(damping=damping)
         self.regularization = val.real("regularization", regularization, minimum=0.0)
@@ -1101,10 +1191,11 @@ class RadialQP(Strategy):
         self.escape_fraction = val.real("escape_fraction", escape_fraction, minimum=0.0, strict=True, maximum=0.5)
         self.sweep_variable = val.integer("sweep_variable", sweep_variable, minimum=-1)
         self.sweep_fraction = val.real("sweep_fraction", sweep_fraction, minimum=0.0, maximum=1.0)
+        self.drift_ratio = val.real("drift_ratio", drift_ratio, minimum=0.0)
 
     def compiled_step(self) -> CompiledStep:
         """``(damping, rho, beta, hard, stall_after, escape_steps, push, weight, ratio, zone, grow, near_speed,
-        escape_fraction, sweep_variable, sweep_fraction)``, flags as 0/1."""
+        escape_fraction, sweep_variable, sweep_fraction, drift_ratio)``, flags as 0/1."""
         return CompiledStep(
             radial_step,
             (
@@ -1123,5 +1214,6 @@ class RadialQP(Strategy):
                 self.escape_fraction,
                 float(self.sweep_variable),
                 self.sweep_fraction,
+                self.drift_ratio,
             ),
         )

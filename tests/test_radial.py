@@ -36,6 +36,8 @@ REFLECT = LoopSettings(theta_boundary="reflect")
         ("sweep_variable", -2, r"sweep_variable: got -2, expected an integer >= -1"),
         ("sweep_variable", 0.5, r"sweep_variable: got 0\.5"),
         ("sweep_fraction", 1.5, r"sweep_fraction: got 1\.5, expected a real number >= 0 and <= 1"),
+        ("drift_ratio", -0.1, r"drift_ratio: got -0\.1, expected a real number >= 0"),
+        ("drift_ratio", float("inf"), r"drift_ratio: got inf"),
     ],
 )
 def test_bad_parameters_are_refused_with_the_value_quoted(field, value, match):
@@ -47,7 +49,9 @@ def test_parameters_round_trip_and_the_compiled_step_carries_them():
     s = RadialQP(push=0.25, stall_after=50, velocity_limits="hard")
     assert s.parameters()["push"] == 0.25 and s.parameters()["stall_after"] == 50
     step = s.compiled_step()
-    assert len(step.params) == 15 and step.params[3] == 1.0 and step.params[6] == 0.25
+    assert len(step.params) == 16 and step.params[3] == 1.0 and step.params[6] == 0.25
+    assert step.params[15] == 0.1  # drift_ratio
+    assert RadialQP(drift_ratio=0.0).compiled_step().params[15] == 0.0  # no guard
     assert step.params[13] == 0.0 and step.params[14] == 0.2  # the sweep: the feed L0, a fifth of its range
     assert RadialQP.loop_defaults == {"theta_boundary": "reflect"}
 
@@ -158,3 +162,53 @@ def test_an_orientation_stall_sweeps_the_feed_along_the_position_manifold():
     # without the sweep the held theta2 is pushed in instead, L0 not driven
     _q, J, steps = _orientation_stall(robot, RadialQP(stall_after=3, escape_steps=50, sweep_variable=-1), 6)
     assert steps[-1].qd[4] < 0.0
+
+
+def test_the_drift_estimate_is_the_second_order_rise_of_the_distance():
+    """``_drifting``: moving the tip by ``d`` across ``u`` raises the distance by ``|d|^2 / (2 eps)`` and turns
+    ``u`` by ``|d| / eps``; the estimate ``|d| |du| / 2`` from those two is that rise."""
+    from solvers.radial import _S_LAST_ACROSS2, _S_LAST_U, _drifting, radial_state_size
+
+    dt, eps = 1e-3, 0.8
+    target = np.array([0.0, 0.0, eps])
+    for d in (0.01, 0.1, 0.3):
+        tip = np.array([d, 0.0, 0.0])  # moved across u = +z by d
+        rise = np.linalg.norm(target - tip) - eps
+        state = np.zeros(radial_state_size(8))
+        state[_S_LAST_U : _S_LAST_U + 3] = [0.0, 0.0, 1.0]
+        state[_S_LAST_ACROSS2] = d * d
+        v = 100.0 * (target - tip) / np.linalg.norm(target - tip)  # saturated: |v| hides eps
+        commanded = 100.0 * dt
+        estimate = None
+        for ratio in np.geomspace(1e-4, 10.0, 400):  # the largest ratio still drifting is estimate / commanded
+            if _drifting(v, dt, ratio, state):
+                estimate = ratio * commanded
+        assert estimate is not None
+        assert estimate == pytest.approx(rise, rel=0.05 + d / eps)
+        state[_S_LAST_ACROSS2] = 0.0
+        assert not _drifting(v, dt, 1e-9, state)  # no previous step (a zero state), no estimate
+
+
+def test_the_drift_guard_keeps_a_three_segment_run_within_a_millimetre():
+    """Design pair 701 of three-segment seed 6 (experiments/configs/radial_design/radial_three_segment_seed6.yaml):
+    0.25-1.3 mm from the target, L0 and theta1 at limits, the radial row met, and level 2 moving the tip
+    sideways at hundreds of mm/s. Without the guard the distance rises 1.04 mm above its best value."""
+    from experiments.config.cases import parse_case_file
+
+    start = [0.0, -3.1032591249003314, 1.307726913049921, -0.9779302640995668, 0.09963105072824874]
+    start += [-0.38813333467057554, 0.0, -2.996918635788598]
+    goal = [9.852573676500072, 3.1351040505951726, 1.5219930667644483, -1.0730055740289268, 0.07448217473356156]
+    goal += [-0.65849552902539, 0.1928924900617931, -2.875040595187647]
+    cf = parse_case_file(
+        {
+            "robot": "three_segment",
+            "settings": {"theta_boundary": "reflect"},
+            "strategies": ["radial"],
+            "cases": [{"name": "701", "start": start, "target": {"configuration": goal}}],
+        }
+    )
+    target = cf.cases[0].target
+    guarded = solve(cf.robot, RadialQP(), start, target)
+    unguarded = solve(cf.robot, RadialQP(drift_ratio=0.0), start, target)
+    assert guarded.converged and guarded.limit_violations == 0
+    assert guarded.divergence < 1.0 < unguarded.divergence

@@ -1,13 +1,13 @@
 # Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py)
 # against crmrc, drm, hqp, hqp-scaled, sns and wln on 1000 near-limit pairs (1-2 bounded variables of the start exactly at a limit), with theta = 0 a chart
-# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92002 is held out (the previous held-out seed 91002 is a second check):
-# the design used seeds 1-4 (experiments/configs/radial_design/) and uniform seeds 5-8. From the repository root:
+# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 93002 is held out (the earlier held-out seeds 91002 and 92002 are further checks):
+# the design used seeds 1-4 (experiments/configs/radial_design/), uniform seeds 5-8 and three-segment seeds 5-6. From the repository root:
 #   ckik sweep experiments/configs/sweep_radial_near_limit.yaml --out runs/radial_near_limit
 #   ckik table runs/radial_near_limit --by strategy; ckik failures runs/radial_near_limit --rerun
 name: radial_near_limit
 description: radial (solvers/radial.py) against crmrc, drm, hqp, hqp-scaled,
   sns and wln, theta_boundary reflect, on 1000 near-limit pairs (1-2 bounded variables of
-  the start exactly at a limit); held-out seed 92002
+  the start exactly at a limit); held-out seed 93002
 robot: paper
 settings:
   dt: 0.001
@@ -39,5 +39,5 @@ sampler:
   spread:
     length: 10.0
     angle: 0.3
-seed: 92002
+seed: 93002
 trials: 1000

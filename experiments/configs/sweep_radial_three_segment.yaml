@@ -1,13 +1,13 @@
 # Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py)
 # against crmrc, drm, hqp, hqp-scaled, sns and wln on 500 near-limit pairs of the three-segment robot (1-3 bounded variables at a limit), with theta = 0 a chart
-# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92004 is held out (the previous held-out seed 91004 is a second check):
-# the design used seeds 1-4 (experiments/configs/radial_design/) and uniform seeds 5-8. From the repository root:
+# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 93004 is held out (the earlier held-out seeds 91004 and 92004 are further checks):
+# the design used seeds 1-4 (experiments/configs/radial_design/), uniform seeds 5-8 and three-segment seeds 5-6. From the repository root:
 #   ckik sweep experiments/configs/sweep_radial_three_segment.yaml --out runs/radial_three_segment
 #   ckik table runs/radial_three_segment --by strategy; ckik failures runs/radial_three_segment --rerun
 name: radial_three_segment
 description: radial (solvers/radial.py) against crmrc, drm, hqp, hqp-scaled,
   sns and wln, theta_boundary reflect, on 500 near-limit pairs of the three-segment robot
-  (1-3 bounded variables at a limit); held-out seed 92004
+  (1-3 bounded variables at a limit); held-out seed 93004
 robot: three_segment
 settings:
   max_iterations: 10000
@@ -33,5 +33,5 @@ sampler:
   spread:
     length: 10.0
     angle: 0.3
-seed: 92004
+seed: 93004
 trials: 500

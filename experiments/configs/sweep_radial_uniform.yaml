@@ -1,12 +1,12 @@
 # Issue 14 item 4: the radial-priority QP with stall escapes (solvers/radial.py)
 # against crmrc, drm, hqp, hqp-scaled, sns and wln on 1000 uniform pairs, with theta = 0 a chart
-# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 92001 is held out (the previous held-out seed 91001 is a second check):
-# the design used seeds 1-4 (experiments/configs/radial_design/) and uniform seeds 5-8. From the repository root:
+# boundary (theta_boundary: reflect, the setting radial is designed for). Seed 93001 is held out (the earlier held-out seeds 91001 and 92001 are further checks):
+# the design used seeds 1-4 (experiments/configs/radial_design/), uniform seeds 5-8 and three-segment seeds 5-6. From the repository root:
 #   ckik sweep experiments/configs/sweep_radial_uniform.yaml --out runs/radial_uniform
 #   ckik table runs/radial_uniform --by strategy; ckik failures runs/radial_uniform --rerun
 name: radial_uniform
 description: radial (solvers/radial.py) against crmrc, drm, hqp, hqp-scaled,
-  sns and wln, theta_boundary reflect, on 1000 uniform pairs; held-out seed 92001
+  sns and wln, theta_boundary reflect, on 1000 uniform pairs; held-out seed 93001
 robot: paper
 settings:
   dt: 0.001
@@ -31,5 +31,5 @@ strategies:
 - wln
 sampler:
   kind: uniform
-seed: 92001
+seed: 93001
 trials: 1000
